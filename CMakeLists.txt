@@ -1,0 +1,79 @@
+cmake_minimum_required(VERSION 3.18)
+project(usvdmpc VERSION 0.1.0 LANGUAGES CXX)
+
+option(USVDMPC_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(USVDMPC_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
+option(USVDMPC_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_package(Ceres 2.0 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.9 REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+
+set(USVDMPC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow)
+if(USVDMPC_SANITIZERS)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Build provenance for the summaries' `meta` (SPEC §13).
+execute_process(COMMAND git rev-parse --short=12 HEAD
+                WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
+                OUTPUT_VARIABLE USVDMPC_GIT_COMMIT
+                OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT USVDMPC_GIT_COMMIT)
+  set(USVDMPC_GIT_COMMIT "unknown")
+endif()
+configure_file(src/build_info.cc.in ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc @ONLY)
+
+file(GLOB USVDMPC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
+add_library(usvdmpc ${USVDMPC_SOURCES} ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc)
+add_library(usvdmpc::usvdmpc ALIAS usvdmpc)
+target_compile_features(usvdmpc PUBLIC cxx_std_20)
+target_include_directories(usvdmpc PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(usvdmpc
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE Ceres::ceres OpenMP::OpenMP_CXX)
+# Residual jets of the largest layer problems stay on the stack (no heap
+# allocation per cost evaluation); see bench/README.md for the measurement.
+target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)
+target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
+
+add_executable(usvdmpc_cli cli/main.cc)
+set_target_properties(usvdmpc_cli PROPERTIES OUTPUT_NAME usvdmpc
+                      RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+target_link_libraries(usvdmpc_cli PRIVATE usvdmpc::usvdmpc)
+target_compile_options(usvdmpc_cli PRIVATE ${USVDMPC_WARNINGS})
+
+if(USVDMPC_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+  file(GLOB USVDMPC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.cc)
+  add_executable(usvdmpc_tests ${USVDMPC_TEST_SOURCES})
+  target_link_libraries(usvdmpc_tests PRIVATE usvdmpc::usvdmpc Ceres::ceres GTest::gtest_main)
+  target_compile_options(usvdmpc_tests PRIVATE ${USVDMPC_WARNINGS})
+  target_compile_definitions(usvdmpc_tests PRIVATE
+    USVDMPC_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+    USVDMPC_CLI="$<TARGET_FILE:usvdmpc_cli>")
+  add_dependencies(usvdmpc_tests usvdmpc_cli)
+  gtest_discover_tests(usvdmpc_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  # Tests of the CLI and the analysis scripts, as a user runs them.
+  file(GLOB USVDMPC_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.sh)
+  foreach(script ${USVDMPC_SCRIPT_TESTS})
+    get_filename_component(name ${script} NAME_WE)
+    add_test(NAME ${name} COMMAND bash ${script} $<TARGET_FILE:usvdmpc_cli> ${CMAKE_CURRENT_SOURCE_DIR})
+    set_tests_properties(${name} PROPERTIES TIMEOUT 600)
+  endforeach()
+endif()
+
+if(USVDMPC_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,23 @@
+// The `usvdmpc.run/1` document (SPEC §13) and a short human summary.
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "usvdmpc/scenario.h"
+#include "usvdmpc/simulation.h"
+
+namespace usvdmpc {
+
+nlohmann::json RunToJson(const Scenario& scenario, const TrialResult& result);
+
+// {count, mean_us, p50_us, p95_us, p99_us, max_us, mean_iterations, failures}.
+nlohmann::json LayerSolveJson(const LayerSolveRecord& record);
+
+nlohmann::json TrialMetricsJson(const TrialMetrics& metrics);
+
+// A few lines for the terminal: convergence, faults, declarations, timing.
+std::string RunSummaryText(const Scenario& scenario, const TrialResult& result);
+
+}  // namespace usvdmpc

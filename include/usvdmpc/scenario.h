@@ -1,0 +1,157 @@
+// The scenario: everything a trial needs, immutable after load (SPEC §15).
+//
+// Plain value types only. Loading, validation and the JSON mapping live in
+// scenario_io.h; nothing here knows about files.
+#pragma once
+
+#include <array>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace usvdmpc {
+
+enum class Plant { kKinematic, kDynamic };
+enum class Algorithm { kDmpcPv, kDmpcNoPv, kDecentralized };
+enum class UpperKinematics { kNonlinear, kFrozenHeading };
+enum class LowerReference { kFirst, kPlan };
+enum class ResidualComponents { kXY, kY };
+enum class Detector { kThreshold };
+enum class FaultType { kBias, kRamp, kNoise, kReplay, kDrop, kActuator, kCompromised };
+
+const char* ToString(Plant p);
+const char* ToString(Algorithm a);
+const char* ToString(UpperKinematics k);
+const char* ToString(LowerReference r);
+const char* ToString(ResidualComponents r);
+const char* ToString(Detector d);
+const char* ToString(FaultType f);
+
+// True for fault types that target a link [sender, receiver]; false for those
+// that target a vessel.
+bool IsLinkFault(FaultType f);
+
+// Which features of the upper-layer cost and the verification an algorithm
+// uses (SPEC §9).
+struct AlgorithmFeatures {
+  bool assumed_state_term = false;  // F term: stay near own assumed trajectory
+  bool formation_term = false;      // G term: agree with neighbours' plans
+  bool post_verification = false;   // compensation, detection and switching
+};
+AlgorithmFeatures FeaturesOf(Algorithm a);
+
+struct HorizonConfig {
+  int np = 5;  // prediction horizon N_p (steps)
+  int nc = 4;  // control horizon N_c (steps), move blocking beyond
+};
+
+struct UpperConfig {
+  std::array<double, 3> Q{1, 1, 1};
+  std::array<double, 3> R{1, 1, 1};
+  std::array<double, 3> F{1, 1, 1};
+  std::array<double, 3> G{1, 1, 1};
+  std::array<double, 3> terminal{100, 100, 100};
+  std::array<double, 3> input_min{-2, -2, -2};
+  std::array<double, 3> input_max{2, 2, 2};
+  UpperKinematics kinematics = UpperKinematics::kNonlinear;
+};
+
+struct LowerConfig {
+  std::array<double, 3> Q{1, 1, 1};
+  std::array<double, 2> R{1, 1};
+  std::array<double, 2> input_min{-1, -1};
+  std::array<double, 2> input_max{1, 1};
+  int substeps = 1;
+  LowerReference reference = LowerReference::kFirst;
+  std::optional<int> np;  // default: the upper layer's
+  std::optional<int> nc;
+};
+
+struct ReferenceConfig {
+  std::array<double, 2> start{2, 8};
+  double heading = 0.0;  // rad, world frame
+  double speed = 1.0;    // L/s
+};
+
+struct TopologyConfig {
+  // Directed sender -> receiver edges, 1-based ids.
+  std::vector<std::array<int, 2>> edges{{1, 2}, {1, 3}, {2, 4}, {2, 5}, {3, 5}, {3, 6}};
+  // receiver id -> ordered backup senders.
+  std::map<int, std::vector<int>> backups{{4, {5}}, {6, {5}}};
+};
+
+struct PvConfig {
+  double sigma = 0.5;  // detection threshold on r_ij (L)
+  double gain = 1.0;   // compensation gain kappa
+  ResidualComponents residual = ResidualComponents::kXY;
+  Detector detector = Detector::kThreshold;
+  int drop_timeout = 1;  // missing messages before a drop is declared
+};
+
+struct CurrentConfig {
+  double speed = 0.0;      // L/s, world frame
+  double direction = 0.0;  // rad, direction the water flows toward
+};
+struct ForceConfig {
+  double surge = 0.0, sway = 0.0, yaw = 0.0;  // body-frame tau_d
+};
+struct GustConfig {
+  double std = 0.0;  // stationary std per axis, L/s
+  double tau = 10.0;  // correlation time, s
+};
+struct DisturbanceConfig {
+  CurrentConfig current;
+  ForceConfig force;
+  GustConfig gust;
+};
+
+struct FaultConfig {
+  FaultType type = FaultType::kBias;
+  std::array<int, 2> link{0, 0};  // [sender, receiver] for link faults
+  int agent = 0;                   // vessel id for vessel faults
+  int start = 0;                   // first corrupted step
+  int end = 0;                     // first step no longer corrupted
+  double magnitude = 0.0;
+  double direction = 0.0;  // rad, for bias/ramp shifts
+};
+
+struct SuccessConfig {
+  double tolerance = 0.1;
+  int hold = 3;
+  int settle_within = 20;
+  int recover_within = 10;
+  double diverged = 100.0;
+};
+
+struct Scenario {
+  std::string name = "paper";
+  int steps = 50;
+  double dt = 2.0;  // control period T (s)
+  Plant plant = Plant::kKinematic;
+  std::string vessel = "paper";
+  std::optional<double> integrator_dt;  // default dt / 20
+  Algorithm algorithm = Algorithm::kDmpcPv;
+  HorizonConfig horizon;
+  UpperConfig upper;
+  LowerConfig lower;
+  ReferenceConfig reference;
+  std::vector<std::array<double, 2>> offsets{{0, 0}, {-1, 1}, {-1, -1},
+                                             {-2, 2}, {-2, 0}, {-2, -2}};
+  std::vector<std::array<double, 3>> initial_poses{{2, 8, 1}, {2, 9, 1}, {2, 7, 1},
+                                                   {2, 10, 1}, {2, 8, 1}, {2, 6, 1}};
+  // Empty means "uniform": every vessel at (reference speed, 0, 0).
+  std::vector<std::array<double, 3>> initial_velocities;
+  TopologyConfig topology;
+  PvConfig pv;
+  DisturbanceConfig disturbance;
+  std::vector<FaultConfig> faults;
+  SuccessConfig success;
+
+  int num_vessels() const { return static_cast<int>(offsets.size()); }
+  double integrator_step() const { return integrator_dt ? *integrator_dt : dt / 20.0; }
+  int lower_np() const { return lower.np ? *lower.np : horizon.np; }
+  int lower_nc() const { return lower.nc ? *lower.nc : horizon.nc; }
+};
+
+}  // namespace usvdmpc

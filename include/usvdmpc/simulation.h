@@ -1,0 +1,120 @@
+// One trial: the fleet of vessel controllers, the network, the plant, the
+// faults and disturbances, stepped in the order of SPEC §6.2.
+//
+// The Scenario is shared read-only; all mutable scratch (the Ceres problems
+// of both layers) lives in a TrialWorkspace, one per thread, reused across
+// trials.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "usvdmpc/lower_layer.h"
+#include "usvdmpc/metrics.h"
+#include "usvdmpc/scenario.h"
+#include "usvdmpc/upper_layer.h"
+
+namespace usvdmpc {
+
+struct TrialOptions {
+  uint64_t seed = 0;         // master seed (sweep) or the run's seed
+  uint64_t trial_index = 0;  // trial k: its streams come from (seed, k) alone
+  bool record_trace = true;  // per-step vessel records (usvdmpc run)
+};
+
+struct ResidualRecord {
+  int sender = 0;  // 1-based
+  double r = 0.0;
+};
+
+// Per-step record of one vessel (SPEC §13 `vessels[]`).
+struct VesselTrace {
+  std::vector<Eigen::Vector3d> pose;
+  std::vector<Eigen::Vector3d> velocity;
+  std::vector<Eigen::Vector3d> upper_input;
+  std::vector<Eigen::Vector2d> lower_input;
+  std::vector<std::vector<ResidualRecord>> residuals;
+};
+
+struct Event {
+  std::string type;  // fault_start, fault_end, link_declared_failed, backup_activated,
+                     // isolated, solver_failure
+  int step = 0;
+  int fault = -1;     // fault index (0-based, as in the scenario's list)
+  int sender = 0;     // 1-based, 0 = none
+  int receiver = 0;   // 1-based
+  int vessel = 0;     // 1-based
+  std::string layer;  // "upper" / "lower"
+  double residual = std::numeric_limits<double>::quiet_NaN();  // NaN: a missed message
+};
+
+// Raw solve records of one layer over a trial.
+struct LayerSolveRecord {
+  std::vector<double> solve_us;
+  long long iterations = 0;
+  int failures = 0;
+  int not_converged = 0;  // iteration cap reached (result still used)
+  double max_terminal_residual = 0.0;  // upper layer only
+};
+
+struct TrialResult {
+  int steps_run = 0;  // < steps when the trial diverged and was stopped
+  std::vector<double> formation_error;  // E(t)
+  std::vector<double> shape_error;      // S(t)
+  std::vector<VesselTrace> vessels;     // empty unless record_trace
+  std::vector<Event> events;
+  LayerSolveRecord upper, lower;
+  TrialMetrics metrics;
+};
+
+// Per-thread scratch: both layers' solvers, rebuilt only when a scenario
+// with different layer options arrives.
+class TrialWorkspace {
+ public:
+  TrialWorkspace();
+  ~TrialWorkspace();
+  TrialWorkspace(const TrialWorkspace&) = delete;
+  TrialWorkspace& operator=(const TrialWorkspace&) = delete;
+
+  UpperLayerSolver& upper(const UpperLayerOptions& options);
+  LowerLayerSolver& lower(const VesselModel& model, const LowerLayerOptions& options);
+
+ private:
+  std::unique_ptr<UpperLayerSolver> upper_;
+  std::unique_ptr<LowerLayerSolver> lower_;
+};
+
+UpperLayerOptions UpperOptionsFor(const Scenario& s);
+LowerLayerOptions LowerOptionsFor(const Scenario& s);
+
+class FleetSimulation {
+ public:
+  FleetSimulation(const Scenario& scenario, const TrialOptions& options, TrialWorkspace* workspace);
+  ~FleetSimulation();
+  FleetSimulation(const FleetSimulation&) = delete;
+  FleetSimulation& operator=(const FleetSimulation&) = delete;
+
+  // Advances one step (SPEC §6.2). Returns false once the trial is over
+  // (all steps run, or diverged).
+  bool Step();
+  int step() const;
+
+  // Computes the metrics and hands the result over; call once, at the end.
+  TrialResult Finish();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Runs a whole trial.
+TrialResult RunTrial(const Scenario& scenario, const TrialOptions& options,
+                     TrialWorkspace* workspace);
+
+}  // namespace usvdmpc

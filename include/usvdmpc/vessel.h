@@ -1,0 +1,118 @@
+// Vessel models (SPEC §4): 3-DOF kinematics and Fossen-form dynamics.
+//
+//   z_dot  = R(psi) nu + (c_x, c_y, 0)                      kinematics
+//   M nu_dot + C(nu) nu + D(nu) nu = B tau + tau_d          dynamics
+//
+// The dynamics are templated on the scalar so that Ceres can differentiate
+// them (the lower-layer MPC predicts with exactly this code).
+#pragma once
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+
+namespace usvdmpc {
+
+// Constant parameters of one vessel. Hydrodynamic coefficients use the SNAME
+// notation of the CyberShip II papers: X_u is linear surge damping, X_uu the
+// |u|u term, X_uuu the u^3 term, and so on. The paper preset leaves all damping
+// and added mass at zero.
+struct VesselModel {
+  std::string name;
+  double m = 0.0;    // mass
+  double I_z = 0.0;  // yaw moment of inertia
+  double x_g = 0.0;  // longitudinal centre of gravity
+  // Added mass.
+  double X_udot = 0.0, Y_vdot = 0.0, Y_rdot = 0.0, N_vdot = 0.0, N_rdot = 0.0;
+  // Damping.
+  double X_u = 0.0, X_uu = 0.0, X_uuu = 0.0;
+  double Y_v = 0.0, Y_vv = 0.0, Y_r = 0.0;
+  double N_v = 0.0, N_r = 0.0, N_rr = 0.0;
+  // Input matrix B (3x2), tau = (thrust, rudder/yaw input).
+  Eigen::Matrix<double, 3, 2> B = Eigen::Matrix<double, 3, 2>::Zero();
+  // Hard input bounds of the actuators.
+  Eigen::Vector2d tau_min = Eigen::Vector2d::Constant(-1.0);
+  Eigen::Vector2d tau_max = Eigen::Vector2d::Constant(1.0);
+
+  // Derived: M = M_RB + M_A and its inverse (filled by Finalize()).
+  Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d M_inv = Eigen::Matrix3d::Zero();
+
+  void Finalize();
+};
+
+// The presets of SPEC §4. Throws std::invalid_argument for an unknown name.
+VesselModel MakeVesselModel(const std::string& preset);
+bool IsKnownVesselPreset(const std::string& preset);
+
+// n(nu) = C(nu) nu + D(nu) nu, the Coriolis/centripetal and damping forces.
+template <typename T>
+Eigen::Matrix<T, 3, 1> CoriolisAndDamping(const VesselModel& v,
+                                          const Eigen::Matrix<T, 3, 1>& nu) {
+  using std::abs;
+  const T u = nu(0), sway = nu(1), r = nu(2);
+  // Rigid body + added mass Coriolis (Fossen 2011, eqs. 6.43/6.51), with the
+  // usual symmetry Y_rdot = N_vdot assumed in C_A.
+  const T c13 = v.m * (v.x_g * r + sway) - (v.Y_vdot * sway + v.Y_rdot * r);
+  const T c23 = (v.m - v.X_udot) * u;
+  // Damping, linear plus nonlinear terms.
+  const T d11 = -v.X_u - v.X_uu * abs(u) - v.X_uuu * u * u;
+  const T d22 = -v.Y_v - v.Y_vv * abs(sway);
+  const T d23 = T(-v.Y_r);
+  const T d32 = T(-v.N_v);
+  const T d33 = -v.N_r - v.N_rr * abs(r);
+  Eigen::Matrix<T, 3, 1> n;
+  n(0) = -c13 * r + d11 * u;
+  n(1) = c23 * r + d22 * sway + d23 * r;
+  n(2) = c13 * u - c23 * sway + d32 * sway + d33 * r;
+  return n;
+}
+
+// nu_dot = M^-1 (B tau + tau_d - n(nu)).
+template <typename T>
+Eigen::Matrix<T, 3, 1> VelocityDerivative(const VesselModel& v,
+                                          const Eigen::Matrix<T, 3, 1>& nu,
+                                          const Eigen::Matrix<T, 2, 1>& tau,
+                                          const Eigen::Vector3d& tau_d) {
+  const Eigen::Matrix<T, 3, 1> force =
+      v.B.cast<T>() * tau + tau_d.cast<T>() - CoriolisAndDamping(v, nu);
+  return v.M_inv.cast<T>() * force;
+}
+
+// One classic RK4 step of the velocity dynamics with tau held constant.
+template <typename T>
+Eigen::Matrix<T, 3, 1> Rk4VelocityStep(const VesselModel& v,
+                                       const Eigen::Matrix<T, 3, 1>& nu,
+                                       const Eigen::Matrix<T, 2, 1>& tau,
+                                       const Eigen::Vector3d& tau_d,
+                                       double h) {
+  const Eigen::Matrix<T, 3, 1> k1 = VelocityDerivative(v, nu, tau, tau_d);
+  const Eigen::Matrix<T, 3, 1> k2 = VelocityDerivative<T>(v, nu + (0.5 * h) * k1, tau, tau_d);
+  const Eigen::Matrix<T, 3, 1> k3 = VelocityDerivative<T>(v, nu + (0.5 * h) * k2, tau, tau_d);
+  const Eigen::Matrix<T, 3, 1> k4 = VelocityDerivative<T>(v, nu + h * k3, tau, tau_d);
+  return nu + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+}
+
+// State of the full 6-dimensional vessel: pose z = (x, y, psi), velocity nu.
+struct VesselState {
+  Eigen::Vector3d pose = Eigen::Vector3d::Zero();
+  Eigen::Vector3d nu = Eigen::Vector3d::Zero();
+};
+
+// One RK4 step of pose and velocity together, with a world-frame current
+// (c_x, c_y) and a body-frame disturbance force tau_d held constant.
+VesselState Rk4FullStep(const VesselModel& v,
+                        const VesselState& s,
+                        const Eigen::Vector2d& tau,
+                        const Eigen::Vector3d& tau_d,
+                        const Eigen::Vector2d& current_world,
+                        double h);
+
+// The input that holds nu_ref in steady state: the least-squares solution of
+// B tau = n(nu_ref).
+Eigen::Vector2d EquilibriumInput(const VesselModel& v, const Eigen::Vector3d& nu_ref);
+
+}  // namespace usvdmpc

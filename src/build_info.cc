@@ -1,0 +1,15 @@
+#include "usvdmpc/build_info.h"
+
+#include <ceres/version.h>
+#include <Eigen/Core>
+
+namespace usvdmpc {
+
+std::string CeresVersion() { return CERES_VERSION_STRING; }
+
+std::string EigenVersion() {
+  return std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) + "." +
+         std::to_string(EIGEN_MINOR_VERSION);
+}
+
+}  // namespace usvdmpc

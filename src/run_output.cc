@@ -1,0 +1,187 @@
+#include "usvdmpc/run_output.h"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "usvdmpc/scenario_io.h"
+
+namespace usvdmpc {
+
+namespace {
+
+using nlohmann::json;
+
+// JSON has no NaN or infinity: such numbers are written as null.
+json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+
+template <typename T>
+json Optional(const std::optional<T>& x) {
+  return x ? json(*x) : json(nullptr);
+}
+
+json Vec(const Eigen::Vector3d& v) { return json::array({Number(v[0]), Number(v[1]), Number(v[2])}); }
+json Vec(const Eigen::Vector2d& v) { return json::array({Number(v[0]), Number(v[1])}); }
+
+json EventJson(const Event& e) {
+  json j = {{"type", e.type}, {"step", e.step}};
+  if (e.fault >= 0) j["fault"] = e.fault;
+  if (e.type == "link_declared_failed") {
+    j["sender"] = e.sender;
+    j["receiver"] = e.receiver;
+    j["residual"] = Number(e.residual);
+  } else if (e.type == "backup_activated") {
+    j["sender"] = e.sender;
+    j["receiver"] = e.receiver;
+  } else if (e.type == "isolated") {
+    j["vessel"] = e.vessel;
+  } else if (e.type == "solver_failure") {
+    j["vessel"] = e.vessel;
+    j["layer"] = e.layer;
+  }
+  return j;
+}
+
+}  // namespace
+
+json LayerSolveJson(const LayerSolveRecord& r) {
+  const SampleSummary s = Summarize(r.solve_us);
+  const double count = static_cast<double>(r.solve_us.size());
+  return {{"count", s.count},
+          {"mean_us", Number(s.mean)},
+          {"p50_us", Number(s.p50)},
+          {"p95_us", Number(s.p95)},
+          {"p99_us", Number(s.p99)},
+          {"max_us", Number(s.max)},
+          {"mean_iterations", Number(count > 0 ? static_cast<double>(r.iterations) / count
+                                                 : std::nan(""))},
+          {"failures", r.failures},
+          {"not_converged", r.not_converged}};
+}
+
+json TrialMetricsJson(const TrialMetrics& m) {
+  json faults = json::array();
+  for (const FaultMetrics& f : m.faults) {
+    faults.push_back({{"detected", m.post_verification ? json(f.detected) : json(nullptr)},
+                      {"detection_delay", Optional(f.detection_delay)},
+                      {"recovery_steps", Optional(f.recovery_steps)},
+                      {"peak_formation_error", Number(f.peak_formation_error)}});
+  }
+  return {{"converged_step", Optional(m.converged_step)},
+          {"final_formation_error", Number(m.final_formation_error)},
+          {"peak_formation_error", m.peak_formation_error ? Number(*m.peak_formation_error)
+                                                          : json(nullptr)},
+          {"rms_formation_error", Number(m.rms_formation_error)},
+          {"false_alarms", m.false_alarms},
+          {"diverged", m.diverged},
+          {"success", m.success},
+          {"faults", faults}};
+}
+
+json RunToJson(const Scenario& scenario, const TrialResult& r) {
+  json vessels = json::array();
+  for (size_t i = 0; i < r.vessels.size(); ++i) {
+    const VesselTrace& tr = r.vessels[i];
+    json pose = json::array(), velocity = json::array(), upper = json::array(),
+         lower = json::array(), residuals = json::array();
+    for (size_t t = 0; t < tr.pose.size(); ++t) {
+      pose.push_back(Vec(tr.pose[t]));
+      velocity.push_back(Vec(tr.velocity[t]));
+      upper.push_back(Vec(tr.upper_input[t]));
+      lower.push_back(Vec(tr.lower_input[t]));
+      json step = json::array();
+      for (const ResidualRecord& rr : tr.residuals[t]) {
+        step.push_back({{"sender", rr.sender}, {"r", Number(rr.r)}});
+      }
+      residuals.push_back(step);
+    }
+    vessels.push_back({{"id", static_cast<int>(i) + 1},
+                       {"pose", pose},
+                       {"velocity", velocity},
+                       {"upper_input", upper},
+                       {"lower_input", lower},
+                       {"residuals", residuals}});
+  }
+  json formation = json::array(), shape = json::array();
+  for (double e : r.formation_error) formation.push_back(Number(e));
+  for (double e : r.shape_error) shape.push_back(Number(e));
+  json events = json::array();
+  for (const Event& e : r.events) events.push_back(EventJson(e));
+  json upper = LayerSolveJson(r.upper);
+  upper["max_terminal_residual"] = Number(r.upper.max_terminal_residual);
+  return {{"schema", "usvdmpc.run/1"},
+          {"scenario", ScenarioToJson(scenario)},
+          {"dt", scenario.dt},
+          {"steps", scenario.steps},
+          {"steps_run", r.steps_run},
+          {"vessels", vessels},
+          {"formation_error", formation},
+          {"shape_error", shape},
+          {"events", events},
+          {"metrics", TrialMetricsJson(r.metrics)},
+          {"solver", {{"upper", upper}, {"lower", LayerSolveJson(r.lower)}}}};
+}
+
+std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
+  std::ostringstream out;
+  char buf[256];
+  const TrialMetrics& m = r.metrics;
+  std::snprintf(buf, sizeof buf, "scenario %s: %s, %s plant, %d steps%s\n", s.name.c_str(),
+                ToString(s.algorithm), ToString(s.plant), r.steps_run,
+                m.diverged ? " (DIVERGED)" : "");
+  out << buf;
+  if (m.converged_step) {
+    std::snprintf(buf, sizeof buf,
+                  "  converged at step %d; final formation error %.3g L, peak after "
+                  "convergence %.3g L, RMS %.3g L\n",
+                  *m.converged_step, m.final_formation_error, *m.peak_formation_error,
+                  m.rms_formation_error);
+  } else {
+    std::snprintf(buf, sizeof buf, "  never converged; final formation error %.3g L\n",
+                  m.final_formation_error);
+  }
+  out << buf;
+  for (size_t i = 0; i < m.faults.size(); ++i) {
+    const FaultMetrics& f = m.faults[i];
+    std::string detected = !m.post_verification ? "n/a"
+                           : f.detected ? "after " + std::to_string(*f.detection_delay) + " steps"
+                                        : "no";
+    std::string recovered =
+        f.recovery_steps ? std::to_string(*f.recovery_steps) + " steps" : "never";
+    std::snprintf(buf, sizeof buf,
+                  "  fault %zu (%s, steps %d-%d): detected %s, recovered %s, peak %.3g L\n", i,
+                  ToString(s.faults[i].type), s.faults[i].start, s.faults[i].end,
+                  detected.c_str(), recovered.c_str(), f.peak_formation_error);
+    out << buf;
+  }
+  for (const Event& e : r.events) {
+    if (e.type == "link_declared_failed") {
+      std::snprintf(buf, sizeof buf, "  step %d: link %d->%d declared failed (r = %.3g)\n",
+                    e.step, e.sender, e.receiver, e.residual);
+      out << buf;
+    } else if (e.type == "backup_activated") {
+      std::snprintf(buf, sizeof buf, "  step %d: backup %d->%d activated\n", e.step, e.sender,
+                    e.receiver);
+      out << buf;
+    } else if (e.type == "isolated") {
+      std::snprintf(buf, sizeof buf, "  step %d: vessel %d isolated\n", e.step, e.vessel);
+      out << buf;
+    }
+  }
+  std::snprintf(buf, sizeof buf, "  false alarms %d; success %s\n", m.false_alarms,
+                m.success ? "yes" : "no");
+  out << buf;
+  for (const auto& [name, rec] : {std::pair<const char*, const LayerSolveRecord*>{"upper", &r.upper},
+                                  {"lower", &r.lower}}) {
+    const SampleSummary t = Summarize(rec->solve_us);
+    std::snprintf(buf, sizeof buf,
+                  "  %s layer: %lld solves, mean %.1f us, p50 %.1f us, p95 %.1f us, "
+                  "%.2f iterations/solve, %d failures\n",
+                  name, t.count, t.mean, t.p50, t.p95,
+                  t.count ? static_cast<double>(rec->iterations) / t.count : 0.0, rec->failures);
+    out << buf;
+  }
+  return out.str();
+}
+
+}  // namespace usvdmpc

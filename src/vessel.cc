@@ -1,0 +1,108 @@
+#include "usvdmpc/vessel.h"
+
+#include <stdexcept>
+
+#include "usvdmpc/geometry.h"
+
+namespace usvdmpc {
+
+void VesselModel::Finalize() {
+  // M = M_RB + M_A for a vessel symmetric about its centre line.
+  M.setZero();
+  M(0, 0) = m - X_udot;
+  M(1, 1) = m - Y_vdot;
+  M(1, 2) = m * x_g - Y_rdot;
+  M(2, 1) = m * x_g - N_vdot;
+  M(2, 2) = I_z - N_rdot;
+  M_inv = M.inverse();
+}
+
+bool IsKnownVesselPreset(const std::string& preset) {
+  return preset == "paper" || preset == "cybership2";
+}
+
+VesselModel MakeVesselModel(const std::string& preset) {
+  VesselModel v;
+  v.name = preset;
+  if (preset == "paper") {
+    // Yang et al. 2023, §5.1: m = 30, E_z = 0.3, lambda = 0.02, gamma = 0.01,
+    // no damping or added mass; thrust and rudder bounded by 1.
+    v.m = 30.0;
+    v.I_z = 0.3;
+    v.B << 1.0, 0.0, 0.0, 0.02, 0.0, 0.01;
+    v.tau_min = Eigen::Vector2d::Constant(-1.0);
+    v.tau_max = Eigen::Vector2d::Constant(1.0);
+  } else if (preset == "cybership2") {
+    // CyberShip II (Skjetne, Smogeli, Fossen 2004), underactuated: surge
+    // force and yaw moment only.
+    v.m = 23.8;
+    v.I_z = 1.76;
+    v.x_g = 0.046;
+    v.X_udot = -2.0;
+    v.Y_vdot = -10.0;
+    v.N_rdot = -1.0;
+    v.X_u = -0.7225;
+    v.X_uu = -1.3274;
+    v.X_uuu = -5.8664;
+    v.Y_v = -0.8897;
+    v.Y_vv = -36.47;
+    v.Y_r = -7.25;
+    v.N_v = 0.0313;
+    v.N_r = -1.9;
+    v.N_rr = -0.75;
+    v.B << 1.0, 0.0, 0.0, 0.0, 0.0, 1.0;
+    v.tau_min << -2.0, -1.5;
+    v.tau_max << 2.0, 1.5;
+  } else {
+    throw std::invalid_argument("unknown vessel preset '" + preset + "'");
+  }
+  v.Finalize();
+  return v;
+}
+
+namespace {
+
+// d/dt (pose, nu) for the full vessel.
+Eigen::Matrix<double, 6, 1> FullDerivative(const VesselModel& v,
+                                           const Eigen::Matrix<double, 6, 1>& s,
+                                           const Eigen::Vector2d& tau,
+                                           const Eigen::Vector3d& tau_d,
+                                           const Eigen::Vector2d& current_world) {
+  const Eigen::Vector3d nu = s.tail<3>();
+  Eigen::Matrix<double, 6, 1> ds;
+  ds.head<2>() = Rotation2(s(2)) * nu.head<2>() + current_world;
+  ds(2) = nu(2);
+  ds.tail<3>() = VelocityDerivative<double>(v, nu, tau, tau_d);
+  return ds;
+}
+
+}  // namespace
+
+VesselState Rk4FullStep(const VesselModel& v,
+                        const VesselState& state,
+                        const Eigen::Vector2d& tau,
+                        const Eigen::Vector3d& tau_d,
+                        const Eigen::Vector2d& current_world,
+                        double h) {
+  Eigen::Matrix<double, 6, 1> s;
+  s << state.pose, state.nu;
+  const auto k1 = FullDerivative(v, s, tau, tau_d, current_world);
+  const auto k2 = FullDerivative(v, s + 0.5 * h * k1, tau, tau_d, current_world);
+  const auto k3 = FullDerivative(v, s + 0.5 * h * k2, tau, tau_d, current_world);
+  const auto k4 = FullDerivative(v, s + h * k3, tau, tau_d, current_world);
+  s += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  VesselState out;
+  out.pose = s.head<3>();
+  out.nu = s.tail<3>();
+  return out;
+}
+
+Eigen::Vector2d EquilibriumInput(const VesselModel& v, const Eigen::Vector3d& nu_ref) {
+  const Eigen::Vector3d n = CoriolisAndDamping<double>(v, nu_ref);
+  // Least squares B tau = n: (B^T B) tau = B^T n; B has full column rank in
+  // both presets.
+  const Eigen::Matrix2d btb = v.B.transpose() * v.B;
+  return btb.ldlt().solve(v.B.transpose() * n);
+}
+
+}  // namespace usvdmpc
