@@ -1,0 +1,122 @@
+#include "usvdmpc/scenario.h"
+
+namespace usvdmpc {
+
+// The strings below are the spellings of SPEC §15; scenario_io.cc parses enums
+// by comparing against them, so they are the single source of truth.
+
+const char* ToString(Plant p) {
+  switch (p) {
+    case Plant::kKinematic:
+      return "kinematic";
+    case Plant::kDynamic:
+      return "dynamic";
+  }
+  return "unknown";
+}
+
+const char* ToString(Algorithm a) {
+  switch (a) {
+    case Algorithm::kDmpcPv:
+      return "dmpc_pv";
+    case Algorithm::kDmpcNoPv:
+      return "dmpc_no_pv";
+    case Algorithm::kDecentralized:
+      return "decentralized";
+  }
+  return "unknown";
+}
+
+const char* ToString(UpperKinematics k) {
+  switch (k) {
+    case UpperKinematics::kNonlinear:
+      return "nonlinear";
+    case UpperKinematics::kFrozenHeading:
+      return "frozen_heading";
+  }
+  return "unknown";
+}
+
+const char* ToString(LowerReference r) {
+  switch (r) {
+    case LowerReference::kFirst:
+      return "first";
+    case LowerReference::kPlan:
+      return "plan";
+  }
+  return "unknown";
+}
+
+const char* ToString(ResidualComponents r) {
+  switch (r) {
+    case ResidualComponents::kXY:
+      return "xy";
+    case ResidualComponents::kY:
+      return "y";
+  }
+  return "unknown";
+}
+
+const char* ToString(Detector d) {
+  switch (d) {
+    case Detector::kThreshold:
+      return "threshold";
+  }
+  return "unknown";
+}
+
+const char* ToString(FaultType f) {
+  switch (f) {
+    case FaultType::kBias:
+      return "bias";
+    case FaultType::kRamp:
+      return "ramp";
+    case FaultType::kNoise:
+      return "noise";
+    case FaultType::kReplay:
+      return "replay";
+    case FaultType::kDrop:
+      return "drop";
+    case FaultType::kActuator:
+      return "actuator";
+    case FaultType::kCompromised:
+      return "compromised";
+  }
+  return "unknown";
+}
+
+bool IsLinkFault(FaultType f) {
+  switch (f) {
+    case FaultType::kBias:
+    case FaultType::kRamp:
+    case FaultType::kNoise:
+    case FaultType::kReplay:
+    case FaultType::kDrop:
+      return true;
+    case FaultType::kActuator:
+    case FaultType::kCompromised:
+      return false;
+  }
+  return false;
+}
+
+AlgorithmFeatures FeaturesOf(Algorithm a) {
+  // SPEC §9: Algorithm 1 has every term and post-verification, Algorithm 3
+  // drops the F term and verification, Algorithm 2 keeps only the tracking.
+  AlgorithmFeatures features;
+  switch (a) {
+    case Algorithm::kDmpcPv:
+      features.assumed_state_term = true;
+      features.formation_term = true;
+      features.post_verification = true;
+      break;
+    case Algorithm::kDmpcNoPv:
+      features.formation_term = true;
+      break;
+    case Algorithm::kDecentralized:
+      break;
+  }
+  return features;
+}
+
+}  // namespace usvdmpc

@@ -1,0 +1,1171 @@
+#include "usvdmpc/scenario_io.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <cerrno>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <initializer_list>
+#include <iterator>
+#include <limits>
+#include <set>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "usvdmpc/topology.h"
+
+namespace usvdmpc {
+
+using nlohmann::json;
+
+namespace {
+
+// Limits that keep a mistyped file from asking for absurd work or memory.
+constexpr int kMaxSteps = 100000;
+constexpr int kMaxHorizon = 50;
+constexpr int kMaxControlHorizon = 20;
+constexpr int kMaxVessels = 64;
+// Largest list index a path may name (faults[k] and friends); a typo such as
+// faults[100000000] would otherwise allocate that many elements.
+constexpr std::size_t kMaxPathIndex = 9999;
+
+std::string FormatWhat(const std::string& file,
+                       const std::string& json_path,
+                       const std::string& message) {
+  return json_path.empty() ? file + ": " + message : file + ": " + json_path + ": " + message;
+}
+
+std::string Child(const std::string& path, const std::string& key) {
+  return path.empty() ? key : path + "." + key;
+}
+
+std::string Element(const std::string& path, std::size_t index) {
+  return path + "[" + std::to_string(index) + "]";
+}
+
+// A short rendering of a value for messages: `string "ten"`, `2.5`, `a list`.
+std::string Describe(const json& v) {
+  switch (v.type()) {
+    case json::value_t::string: {
+      std::string text = v.dump();
+      if (text.size() > 40) text = text.substr(0, 37) + "...\"";
+      return "string " + text;
+    }
+    case json::value_t::boolean:
+      return std::string("boolean ") + (v.get<bool>() ? "true" : "false");
+    case json::value_t::null:
+      return "null";
+    case json::value_t::object:
+      return "an object";
+    case json::value_t::array:
+      return "a list";
+    default:
+      return v.dump();
+  }
+}
+
+std::string FormatNumber(double x) { return json(x).dump(); }
+
+// ---------------------------------------------------------------------------
+// Strict reading of a scenario document.
+
+class ScenarioParser {
+ public:
+  explicit ScenarioParser(const std::string& source) : source_(source) {}
+
+  Scenario Parse(const json& doc) {
+    if (!doc.is_object()) {
+      Fail("", "a scenario must be a JSON object, got " + Describe(doc));
+    }
+    CheckKeys(doc, "",
+              {"name", "steps", "dt", "plant", "vessel", "integrator_dt", "algorithm", "horizon",
+               "upper", "lower", "reference", "formation", "initial", "topology", "pv",
+               "disturbance", "faults", "success"});
+    Scenario s;
+    if (const json* v = Find(doc, "name")) s.name = String(*v, "name");
+    if (const json* v = Find(doc, "steps")) s.steps = Integer(*v, "steps", 1, kMaxSteps);
+    if (const json* v = Find(doc, "dt")) s.dt = Positive(*v, "dt");
+    if (const json* v = Find(doc, "plant")) s.plant = Enum(*v, "plant", kPlants);
+    if (const json* v = Find(doc, "vessel")) {
+      s.vessel = String(*v, "vessel");
+      // Checked here rather than through vessel.h so that loading a scenario
+      // does not construct vessel models.
+      if (s.vessel != "paper" && s.vessel != "cybership2") {
+        Fail("vessel", "unknown vessel preset \"" + s.vessel + "\" (expected \"paper\" or " +
+                           "\"cybership2\")");
+      }
+    }
+    if (const json* v = Find(doc, "algorithm")) {
+      s.algorithm = Enum(*v, "algorithm", kAlgorithms);
+    }
+    if (const json* v = Find(doc, "horizon")) ParseHorizon(*v, &s.horizon);
+    if (const json* v = Find(doc, "upper")) ParseUpper(*v, &s.upper);
+    if (const json* v = Find(doc, "lower")) ParseLower(*v, s.horizon, &s.lower);
+    CheckLowerHorizonDefaults(s);
+    ParseIntegratorDt(Find(doc, "integrator_dt"), &s);
+    if (const json* v = Find(doc, "reference")) ParseReference(*v, &s.reference);
+    if (const json* v = Find(doc, "formation")) ParseFormation(*v, &s);
+    ParseInitial(Find(doc, "initial"), &s);
+    ParseTopology(Find(doc, "topology"), &s);
+    if (const json* v = Find(doc, "pv")) ParsePv(*v, &s.pv);
+    if (const json* v = Find(doc, "disturbance")) ParseDisturbance(*v, &s.disturbance);
+    if (const json* v = Find(doc, "faults")) ParseFaults(*v, &s);
+    if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
+    return s;
+  }
+
+ private:
+  static constexpr std::array<Plant, 2> kPlants{Plant::kKinematic, Plant::kDynamic};
+  static constexpr std::array<Algorithm, 3> kAlgorithms{Algorithm::kDmpcPv, Algorithm::kDmpcNoPv,
+                                                        Algorithm::kDecentralized};
+  static constexpr std::array<UpperKinematics, 2> kKinematics{UpperKinematics::kNonlinear,
+                                                              UpperKinematics::kFrozenHeading};
+  static constexpr std::array<LowerReference, 2> kLowerReferences{LowerReference::kFirst,
+                                                                  LowerReference::kPlan};
+  static constexpr std::array<ResidualComponents, 2> kResiduals{ResidualComponents::kXY,
+                                                                ResidualComponents::kY};
+  static constexpr std::array<Detector, 1> kDetectors{Detector::kThreshold};
+  static constexpr std::array<FaultType, 7> kFaultTypes{
+      FaultType::kBias, FaultType::kRamp,     FaultType::kNoise,      FaultType::kReplay,
+      FaultType::kDrop, FaultType::kActuator, FaultType::kCompromised};
+
+  [[noreturn]] void Fail(const std::string& path, const std::string& message) const {
+    throw InputError(source_, path, message);
+  }
+
+  static const json* Find(const json& object, const char* key) {
+    const auto it = object.find(key);
+    return it == object.end() ? nullptr : &*it;
+  }
+
+  // Requires an object whose keys are all in `allowed`.
+  void CheckKeys(const json& v,
+                 const std::string& path,
+                 std::initializer_list<const char*> allowed) const {
+    if (!v.is_object()) Fail(path, "expected an object, got " + Describe(v));
+    for (const auto& item : v.items()) {
+      const bool known = std::any_of(allowed.begin(), allowed.end(),
+                                     [&](const char* k) { return item.key() == k; });
+      if (!known) Fail(Child(path, item.key()), "unknown key");
+    }
+  }
+
+  const json& List(const json& v, const std::string& path) const {
+    if (!v.is_array()) Fail(path, "expected a list, got " + Describe(v));
+    return v;
+  }
+
+  std::string String(const json& v, const std::string& path) const {
+    if (!v.is_string()) Fail(path, "expected a string, got " + Describe(v));
+    return v.get<std::string>();
+  }
+
+  double Number(const json& v, const std::string& path) const {
+    if (!v.is_number()) Fail(path, "expected a number, got " + Describe(v));
+    const double x = v.get<double>();
+    if (!std::isfinite(x)) Fail(path, "must be a finite number");
+    return x;
+  }
+
+  double Positive(const json& v, const std::string& path) const {
+    const double x = Number(v, path);
+    if (!(x > 0.0)) Fail(path, "must be > 0, got " + FormatNumber(x));
+    return x;
+  }
+
+  double NonNegative(const json& v, const std::string& path) const {
+    const double x = Number(v, path);
+    if (x < 0.0) Fail(path, "must be >= 0, got " + FormatNumber(x));
+    return x;
+  }
+
+  // An integer in [lo, hi]; a float is accepted when it is integral (10.0),
+  // since sweeps may draw integers through floating-point arithmetic.
+  int Integer(const json& v, const std::string& path, int lo, int hi) const {
+    if (!v.is_number()) Fail(path, "expected an integer, got " + Describe(v));
+    double value = 0.0;
+    if (v.is_number_unsigned()) {
+      const auto u = v.get<std::uint64_t>();
+      value = u > static_cast<std::uint64_t>(std::numeric_limits<int>::max())
+                  ? static_cast<double>(std::numeric_limits<int>::max()) + 1.0
+                  : static_cast<double>(u);
+    } else if (v.is_number_integer()) {
+      value = static_cast<double>(v.get<std::int64_t>());
+    } else {
+      value = v.get<double>();
+      if (!std::isfinite(value) || std::floor(value) != value) {
+        Fail(path, "expected an integer, got " + v.dump());
+      }
+    }
+    if (value < lo || value > hi) {
+      std::string range;
+      if (hi == std::numeric_limits<int>::max()) {
+        range = "must be at least " + std::to_string(lo);
+      } else {
+        range = "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+      }
+      Fail(path, range + ", got " + v.dump());
+    }
+    return static_cast<int>(value);
+  }
+
+  template <typename E, std::size_t K>
+  E Enum(const json& v, const std::string& path, const std::array<E, K>& values) const {
+    const std::string text = String(v, path);
+    std::string choices;
+    for (E e : values) {
+      if (text == ToString(e)) return e;
+      choices += (choices.empty() ? "\"" : ", \"") + std::string(ToString(e)) + "\"";
+    }
+    Fail(path, "unknown value \"" + text + "\" (expected one of " + choices + ")");
+  }
+
+  template <std::size_t K>
+  std::array<double, K> Vector(const json& v, const std::string& path) const {
+    List(v, path);
+    if (v.size() != K) {
+      Fail(path, "expected a list of " + std::to_string(K) + " numbers, got " +
+                     std::to_string(v.size()) + " entries");
+    }
+    std::array<double, K> out{};
+    for (std::size_t i = 0; i < K; ++i) out[i] = Number(v[i], Element(path, i));
+    return out;
+  }
+
+  template <std::size_t K>
+  std::array<double, K> Weights(const json& v, const std::string& path) const {
+    std::array<double, K> w = Vector<K>(v, path);
+    for (std::size_t i = 0; i < K; ++i) {
+      if (w[i] < 0.0) Fail(Element(path, i), "a weight must be >= 0, got " + FormatNumber(w[i]));
+    }
+    return w;
+  }
+
+  template <std::size_t K>
+  void CheckBounds(const std::array<double, K>& lo,
+                   const std::array<double, K>& hi,
+                   const std::string& section) const {
+    for (std::size_t i = 0; i < K; ++i) {
+      if (!(lo[i] < hi[i])) {
+        Fail(Element(section + ".input_min", i),
+             "must be below " + Element(section + ".input_max", i) + " = " + FormatNumber(hi[i]) +
+                 ", got " + FormatNumber(lo[i]));
+      }
+    }
+  }
+
+  void ParseHorizon(const json& v, HorizonConfig* h) const {
+    CheckKeys(v, "horizon", {"np", "nc"});
+    if (const json* x = Find(v, "np")) h->np = Integer(*x, "horizon.np", 1, kMaxHorizon);
+    const int nc_max = std::min(h->np, kMaxControlHorizon);
+    if (const json* x = Find(v, "nc")) {
+      h->nc = Integer(*x, "horizon.nc", 1, nc_max);
+    } else if (h->nc > nc_max) {
+      Fail("horizon.nc", "the default " + std::to_string(h->nc) +
+                             " exceeds horizon.np = " + std::to_string(h->np) + "; set horizon.nc");
+    }
+  }
+
+  void ParseUpper(const json& v, UpperConfig* u) const {
+    CheckKeys(v, "upper", {"Q", "R", "F", "G", "terminal", "input_min", "input_max", "kinematics"});
+    if (const json* x = Find(v, "Q")) u->Q = Weights<3>(*x, "upper.Q");
+    if (const json* x = Find(v, "R")) u->R = Weights<3>(*x, "upper.R");
+    if (const json* x = Find(v, "F")) u->F = Weights<3>(*x, "upper.F");
+    if (const json* x = Find(v, "G")) u->G = Weights<3>(*x, "upper.G");
+    if (const json* x = Find(v, "terminal")) u->terminal = Weights<3>(*x, "upper.terminal");
+    if (const json* x = Find(v, "input_min")) u->input_min = Vector<3>(*x, "upper.input_min");
+    if (const json* x = Find(v, "input_max")) u->input_max = Vector<3>(*x, "upper.input_max");
+    CheckBounds(u->input_min, u->input_max, "upper");
+    if (const json* x = Find(v, "kinematics")) {
+      u->kinematics = Enum(*x, "upper.kinematics", kKinematics);
+    }
+  }
+
+  void ParseLower(const json& v, const HorizonConfig& horizon, LowerConfig* l) const {
+    CheckKeys(v, "lower",
+              {"Q", "R", "input_min", "input_max", "substeps", "reference", "np", "nc"});
+    if (const json* x = Find(v, "Q")) l->Q = Weights<3>(*x, "lower.Q");
+    if (const json* x = Find(v, "R")) l->R = Weights<2>(*x, "lower.R");
+    if (const json* x = Find(v, "input_min")) l->input_min = Vector<2>(*x, "lower.input_min");
+    if (const json* x = Find(v, "input_max")) l->input_max = Vector<2>(*x, "lower.input_max");
+    CheckBounds(l->input_min, l->input_max, "lower");
+    if (const json* x = Find(v, "substeps")) {
+      l->substeps = Integer(*x, "lower.substeps", 1, 1000);
+    }
+    if (const json* x = Find(v, "reference")) {
+      l->reference = Enum(*x, "lower.reference", kLowerReferences);
+    }
+    if (const json* x = Find(v, "np"); x && !x->is_null()) {
+      l->np = Integer(*x, "lower.np", 1, kMaxHorizon);
+    }
+    const int np = l->np ? *l->np : horizon.np;
+    if (const json* x = Find(v, "nc"); x && !x->is_null()) {
+      l->nc = Integer(*x, "lower.nc", 1, std::min(np, kMaxControlHorizon));
+    }
+  }
+
+  // lower.nc inherits horizon.nc when absent; that inherited value must still
+  // fit the lower layer's own prediction horizon.
+  void CheckLowerHorizonDefaults(const Scenario& s) const {
+    if (!s.lower.nc && s.lower_nc() > s.lower_np()) {
+      Fail("lower.np", "must be at least the control horizon lower.nc inherits from horizon.nc (" +
+                           std::to_string(s.horizon.nc) + "), got " + std::to_string(s.lower_np()) +
+                           "; set lower.nc as well");
+    }
+  }
+
+  void ParseIntegratorDt(const json* v, Scenario* s) const {
+    const double lower_period = s->dt / s->lower.substeps;
+    // Relative slack so that e.g. integrator_dt 0.1 with dt 0.3 and 3
+    // substeps (0.09999999999999999) is not refused over rounding.
+    const double limit = lower_period * (1.0 + 1e-9);
+    if (v && !v->is_null()) {
+      const double h = Positive(*v, "integrator_dt");
+      if (h > limit) {
+        Fail("integrator_dt", "must not exceed the lower-layer period dt / lower.substeps = " +
+                                  FormatNumber(lower_period) + ", got " + FormatNumber(h));
+      }
+      s->integrator_dt = h;
+    } else if (s->integrator_step() > limit) {
+      // The default T/20 would step over a lower-layer period when substeps
+      // exceed 20; one RK4 step per period is then the natural default.
+      s->integrator_dt = lower_period;
+    }
+  }
+
+  void ParseReference(const json& v, ReferenceConfig* r) const {
+    CheckKeys(v, "reference", {"start", "heading", "speed"});
+    if (const json* x = Find(v, "start")) r->start = Vector<2>(*x, "reference.start");
+    if (const json* x = Find(v, "heading")) r->heading = Number(*x, "reference.heading");
+    if (const json* x = Find(v, "speed")) r->speed = NonNegative(*x, "reference.speed");
+  }
+
+  void ParseFormation(const json& v, Scenario* s) const {
+    CheckKeys(v, "formation", {"offsets"});
+    const json* offsets = Find(v, "offsets");
+    if (!offsets) return;
+    const std::string path = "formation.offsets";
+    List(*offsets, path);
+    if (offsets->empty()) Fail(path, "needs at least one vessel");
+    if (offsets->size() > static_cast<std::size_t>(kMaxVessels)) {
+      Fail(path, "at most " + std::to_string(kMaxVessels) + " vessels are supported, got " +
+                     std::to_string(offsets->size()));
+    }
+    s->offsets.clear();
+    for (std::size_t i = 0; i < offsets->size(); ++i) {
+      s->offsets.push_back(Vector<2>((*offsets)[i], Element(path, i)));
+    }
+  }
+
+  void ParseInitial(const json* v, Scenario* s) const {
+    const std::size_t n = s->offsets.size();
+    const json* poses = nullptr;
+    const json* velocities = nullptr;
+    if (v) {
+      CheckKeys(*v, "initial", {"poses", "velocities"});
+      poses = Find(*v, "poses");
+      velocities = Find(*v, "velocities");
+    }
+    if (poses) {
+      const std::string path = "initial.poses";
+      List(*poses, path);
+      s->initial_poses.clear();
+      for (std::size_t i = 0; i < poses->size(); ++i) {
+        s->initial_poses.push_back(Vector<3>((*poses)[i], Element(path, i)));
+      }
+    }
+    if (s->initial_poses.size() != n) {
+      Fail("initial.poses", "has " + std::to_string(s->initial_poses.size()) + " entries" +
+                                (poses ? "" : " (the default)") +
+                                ", but formation.offsets defines " + std::to_string(n) +
+                                " vessels");
+    }
+    if (velocities) {
+      const std::string path = "initial.velocities";
+      if (velocities->is_string()) {
+        if (velocities->get<std::string>() != "uniform") {
+          Fail(path, "expected \"uniform\" or a list of [u, v, r], got " + Describe(*velocities));
+        }
+        s->initial_velocities.clear();
+      } else {
+        if (!velocities->is_array()) {
+          Fail(path, "expected \"uniform\" or a list of [u, v, r], got " + Describe(*velocities));
+        }
+        if (velocities->size() != n) {
+          Fail(path, "has " + std::to_string(velocities->size()) +
+                         " entries, but formation.offsets defines " + std::to_string(n) +
+                         " vessels");
+        }
+        s->initial_velocities.clear();
+        for (std::size_t i = 0; i < n; ++i) {
+          s->initial_velocities.push_back(Vector<3>((*velocities)[i], Element(path, i)));
+        }
+      }
+    }
+  }
+
+  int VesselId(const json& v, const std::string& path, int first_allowed, int n) const {
+    if (!v.is_number()) Fail(path, "expected a vessel id, got " + Describe(v));
+    // Range is reported in terms of the formation so that a shrunk formation
+    // with a default topology explains itself.
+    const int id =
+        Integer(v, path, std::numeric_limits<int>::min(), std::numeric_limits<int>::max());
+    if (id < first_allowed || id > n) {
+      Fail(path, "vessel id " + std::to_string(id) + " is out of range " +
+                     std::to_string(first_allowed) + ".." + std::to_string(n) +
+                     " (formation.offsets defines " + std::to_string(n) + " vessels)");
+    }
+    return id;
+  }
+
+  void ParseTopology(const json* v, Scenario* s) const {
+    const int n = s->num_vessels();
+    const json* edges = nullptr;
+    const json* backups = nullptr;
+    if (v) {
+      CheckKeys(*v, "topology", {"edges", "backups"});
+      edges = Find(*v, "edges");
+      backups = Find(*v, "backups");
+    }
+    TopologyConfig& t = s->topology;
+    if (edges) {
+      const std::string path = "topology.edges";
+      List(*edges, path);
+      t.edges.clear();
+      for (std::size_t k = 0; k < edges->size(); ++k) {
+        const std::string edge_path = Element(path, k);
+        const json& e = (*edges)[k];
+        List(e, edge_path);
+        if (e.size() != 2) {
+          Fail(edge_path,
+               "expected [sender, receiver], got " + std::to_string(e.size()) + " entries");
+        }
+        t.edges.push_back({VesselId(e[0], Element(edge_path, 0), 1, n),
+                           VesselId(e[1], Element(edge_path, 1), 1, n)});
+      }
+    }
+    // Defaults are checked too: they name vessels a smaller formation lacks.
+    for (std::size_t k = 0; k < t.edges.size(); ++k) {
+      const std::string edge_path = Element("topology.edges", k);
+      const auto& e = t.edges[k];
+      for (int j = 0; j < 2; ++j) {
+        if (e[j] < 1 || e[j] > n) {
+          Fail(edge_path, "vessel id " + std::to_string(e[j]) + " is out of range 1.." +
+                              std::to_string(n) + (edges ? "" : " (the default topology)"));
+        }
+      }
+      if (e[0] == e[1]) Fail(edge_path, "a vessel cannot send to itself");
+      for (std::size_t j = 0; j < k; ++j) {
+        if (t.edges[j] == e) {
+          Fail(edge_path, "duplicates " + Element("topology.edges", j) + " (" +
+                              std::to_string(e[0]) + "->" + std::to_string(e[1]) + ")");
+        }
+      }
+    }
+
+    if (backups) {
+      const std::string path = "topology.backups";
+      if (!backups->is_object()) Fail(path, "expected an object, got " + Describe(*backups));
+      t.backups.clear();
+      for (const auto& item : backups->items()) {
+        const std::string key_path = Child(path, item.key());
+        const int receiver = ReceiverKey(item.key(), key_path, n);
+        List(item.value(), key_path);
+        std::vector<int> senders;
+        for (std::size_t i = 0; i < item.value().size(); ++i) {
+          senders.push_back(VesselId(item.value()[i], Element(key_path, i), 1, n));
+        }
+        t.backups[receiver] = senders;
+      }
+    }
+    for (const auto& [receiver, senders] : t.backups) {
+      const std::string key_path = "topology.backups." + std::to_string(receiver);
+      if (receiver < 2 || receiver > n) {
+        Fail(key_path, "receiver id " + std::to_string(receiver) + " is out of range 2.." +
+                           std::to_string(n) + (backups ? "" : " (the default topology)"));
+      }
+      for (std::size_t i = 0; i < senders.size(); ++i) {
+        const std::string sender_path = Element(key_path, i);
+        const int b = senders[i];
+        if (b < 1 || b > n) {
+          Fail(sender_path, "vessel id " + std::to_string(b) + " is out of range 1.." +
+                                std::to_string(n) + (backups ? "" : " (the default topology)"));
+        }
+        if (b == receiver) Fail(sender_path, "a vessel cannot be its own backup");
+        if (std::find(senders.begin(), senders.begin() + i, b) != senders.begin() + i) {
+          Fail(sender_path, "backup sender " + std::to_string(b) + " is listed twice");
+        }
+        const std::array<int, 2> edge{b, receiver};
+        if (std::find(t.edges.begin(), t.edges.end(), edge) != t.edges.end()) {
+          Fail(sender_path,
+               std::to_string(b) + "->" + std::to_string(receiver) + " is already an active edge");
+        }
+      }
+    }
+
+    const std::string cut_off = FindCutOffVessel(BuildTopology(t, n));
+    if (!cut_off.empty()) Fail("topology", cut_off);
+  }
+
+  // Backup keys are receiver ids written in plain decimal ("4", not "04").
+  int ReceiverKey(const std::string& key, const std::string& path, int n) const {
+    const bool decimal =
+        !key.empty() && key.size() <= 6 && key[0] != '0' &&
+        std::all_of(key.begin(), key.end(), [](char c) { return c >= '0' && c <= '9'; });
+    if (!decimal) Fail(path, "a backup key must be a receiver id in decimal, got \"" + key + "\"");
+    const int id = std::stoi(key);
+    if (id < 2 || id > n) {
+      Fail(path, "receiver id " + key + " is out of range 2.." + std::to_string(n) +
+                     " (the leader has no backups)");
+    }
+    return id;
+  }
+
+  void ParsePv(const json& v, PvConfig* pv) const {
+    CheckKeys(v, "pv", {"sigma", "gain", "residual", "detector", "drop_timeout"});
+    if (const json* x = Find(v, "sigma")) pv->sigma = Positive(*x, "pv.sigma");
+    if (const json* x = Find(v, "gain")) pv->gain = NonNegative(*x, "pv.gain");
+    if (const json* x = Find(v, "residual")) pv->residual = Enum(*x, "pv.residual", kResiduals);
+    if (const json* x = Find(v, "detector")) pv->detector = Enum(*x, "pv.detector", kDetectors);
+    if (const json* x = Find(v, "drop_timeout")) {
+      pv->drop_timeout = Integer(*x, "pv.drop_timeout", 1, std::numeric_limits<int>::max());
+    }
+  }
+
+  void ParseDisturbance(const json& v, DisturbanceConfig* d) const {
+    CheckKeys(v, "disturbance", {"current", "force", "gust"});
+    if (const json* c = Find(v, "current")) {
+      CheckKeys(*c, "disturbance.current", {"speed", "direction"});
+      if (const json* x = Find(*c, "speed")) {
+        d->current.speed = NonNegative(*x, "disturbance.current.speed");
+      }
+      if (const json* x = Find(*c, "direction")) {
+        d->current.direction = Number(*x, "disturbance.current.direction");
+      }
+    }
+    if (const json* f = Find(v, "force")) {
+      CheckKeys(*f, "disturbance.force", {"surge", "sway", "yaw"});
+      if (const json* x = Find(*f, "surge")) d->force.surge = Number(*x, "disturbance.force.surge");
+      if (const json* x = Find(*f, "sway")) d->force.sway = Number(*x, "disturbance.force.sway");
+      if (const json* x = Find(*f, "yaw")) d->force.yaw = Number(*x, "disturbance.force.yaw");
+    }
+    if (const json* g = Find(v, "gust")) {
+      CheckKeys(*g, "disturbance.gust", {"std", "tau"});
+      if (const json* x = Find(*g, "std")) d->gust.std = NonNegative(*x, "disturbance.gust.std");
+      if (const json* x = Find(*g, "tau")) d->gust.tau = Positive(*x, "disturbance.gust.tau");
+    }
+  }
+
+  void ParseFaults(const json& v, Scenario* s) const {
+    List(v, "faults");
+    const int n = s->num_vessels();
+    const Topology topology = BuildTopology(s->topology, n);
+    s->faults.clear();
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      const std::string path = Element("faults", k);
+      const json& f = v[k];
+      CheckKeys(f, path, {"type", "link", "agent", "start", "end", "magnitude", "direction"});
+      FaultConfig fault;
+      const json* type = Find(f, "type");
+      if (!type) Fail(Child(path, "type"), "required");
+      fault.type = Enum(*type, Child(path, "type"), kFaultTypes);
+      const std::string type_name = ToString(fault.type);
+      const json* link = Find(f, "link");
+      const json* agent = Find(f, "agent");
+      if (IsLinkFault(fault.type)) {
+        if (agent)
+          Fail(Child(path, "agent"), "a " + type_name + " fault targets a link, not an agent");
+        if (!link) Fail(Child(path, "link"), "required for a " + type_name + " fault");
+        fault.link = Link(*link, Child(path, "link"), topology);
+      } else {
+        if (link)
+          Fail(Child(path, "link"), "a " + type_name + " fault targets an agent, not a link");
+        if (!agent) Fail(Child(path, "agent"), "required for a " + type_name + " fault");
+        fault.agent = VesselId(*agent, Child(path, "agent"), 1, n);
+      }
+      const json* start = Find(f, "start");
+      if (!start) Fail(Child(path, "start"), "required");
+      fault.start = Integer(*start, Child(path, "start"), 0, std::numeric_limits<int>::max() - 1);
+      const json* end = Find(f, "end");
+      if (!end) Fail(Child(path, "end"), "required");
+      fault.end = Integer(*end, Child(path, "end"), std::numeric_limits<int>::min(),
+                          std::numeric_limits<int>::max());
+      if (fault.end <= fault.start) {
+        Fail(Child(path, "end"), "must be after start (" + std::to_string(fault.start) +
+                                     "): the window is [start, end), got " +
+                                     std::to_string(fault.end));
+      }
+      const json* magnitude = Find(f, "magnitude");
+      if (!magnitude) Fail(Child(path, "magnitude"), "required");
+      fault.magnitude = NonNegative(*magnitude, Child(path, "magnitude"));
+      if (fault.type == FaultType::kActuator && fault.magnitude > 1.0) {
+        Fail(Child(path, "magnitude"),
+             "an actuator fault scales inputs by 1 - magnitude, so it must be <= 1, got " +
+                 FormatNumber(fault.magnitude));
+      }
+      if (const json* x = Find(f, "direction"))
+        fault.direction = Number(*x, Child(path, "direction"));
+      s->faults.push_back(fault);
+    }
+  }
+
+  std::array<int, 2> Link(const json& v, const std::string& path, const Topology& topology) const {
+    List(v, path);
+    if (v.size() != 2) {
+      Fail(path, "expected [sender, receiver], got " + std::to_string(v.size()) + " entries");
+    }
+    const int lo = std::numeric_limits<int>::min(), hi = std::numeric_limits<int>::max();
+    const std::array<int, 2> link{Integer(v[0], Element(path, 0), lo, hi),
+                                  Integer(v[1], Element(path, 1), lo, hi)};
+    if (!topology.HasLink(link[0] - 1, link[1] - 1)) {
+      Fail(path, "no link " + std::to_string(link[0]) + "->" + std::to_string(link[1]) +
+                     " in the topology (neither an active edge nor a backup)");
+    }
+    return link;
+  }
+
+  void ParseSuccess(const json& v, SuccessConfig* c) const {
+    CheckKeys(v, "success", {"tolerance", "hold", "settle_within", "recover_within", "diverged"});
+    const int int_max = std::numeric_limits<int>::max();
+    if (const json* x = Find(v, "tolerance")) c->tolerance = Positive(*x, "success.tolerance");
+    if (const json* x = Find(v, "hold")) c->hold = Integer(*x, "success.hold", 1, int_max);
+    if (const json* x = Find(v, "settle_within")) {
+      c->settle_within = Integer(*x, "success.settle_within", 0, int_max);
+    }
+    if (const json* x = Find(v, "recover_within")) {
+      c->recover_within = Integer(*x, "success.recover_within", 0, int_max);
+    }
+    if (const json* x = Find(v, "diverged")) c->diverged = Number(*x, "success.diverged");
+    if (!(c->diverged > c->tolerance)) {
+      Fail("success.diverged", "must exceed success.tolerance = " + FormatNumber(c->tolerance) +
+                                   ", got " + FormatNumber(c->diverged));
+    }
+  }
+
+  const std::string& source_;
+};
+
+// ---------------------------------------------------------------------------
+// Paths into the scenario schema.
+
+struct PathSegment {
+  bool is_index = false;
+  std::string key;
+  std::size_t index = 0;
+};
+
+// Parses "a.b[2][0].c". Returns false with *why on a syntax error.
+bool ParsePath(const std::string& path, std::vector<PathSegment>* segments, std::string* why) {
+  segments->clear();
+  std::size_t i = 0;
+  const std::size_t n = path.size();
+  if (n == 0) {
+    *why = "empty path";
+    return false;
+  }
+  bool expect_key = true;  // the path starts with a key
+  while (i < n) {
+    if (path[i] == '[') {
+      const std::size_t close = path.find(']', i);
+      if (close == std::string::npos) {
+        *why = "unclosed '['";
+        return false;
+      }
+      const std::string digits = path.substr(i + 1, close - i - 1);
+      if (digits.empty() || digits.size() > 9 ||
+          !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+        *why = "a list index must be a non-negative integer, got [" + digits + "]";
+        return false;
+      }
+      if (segments->empty()) {
+        *why = "a path starts with a key";
+        return false;
+      }
+      PathSegment segment;
+      segment.is_index = true;
+      segment.index = static_cast<std::size_t>(std::stoul(digits));
+      segments->push_back(segment);
+      i = close + 1;
+      expect_key = false;
+      continue;
+    }
+    if (path[i] == '.') {
+      if (segments->empty() || expect_key) {
+        *why = "empty key";
+        return false;
+      }
+      ++i;
+      expect_key = true;
+      if (i == n) {
+        *why = "empty key";
+        return false;
+      }
+      continue;
+    }
+    if (!expect_key) {
+      *why = "expected '.' or '[' after a list index";
+      return false;
+    }
+    std::size_t end = i;
+    while (end < n && path[end] != '.' && path[end] != '[' && path[end] != ']') ++end;
+    if (end == i) {
+      *why = "unexpected ']'";
+      return false;
+    }
+    PathSegment segment;
+    segment.key = path.substr(i, end - i);
+    segments->push_back(segment);
+    i = end;
+    expect_key = false;
+  }
+  return true;
+}
+
+// Markers in the path schema: {"$list": element} is a list of any length,
+// {"$map": value} an object with vessel-id keys. Neither can clash with a
+// scenario key.
+constexpr const char* kListMarker = "$list";
+constexpr const char* kMapMarker = "$map";
+
+// The defaults document with its variable-length parts replaced by markers.
+const json& PathSchema() {
+  static const json schema = [] {
+    json s = ScenarioDefaults();
+    const auto list_of = [](json element) { return json{{kListMarker, std::move(element)}}; };
+    s["formation"]["offsets"] = list_of(json::array({0.0, 0.0}));
+    s["initial"]["poses"] = list_of(json::array({0.0, 0.0, 0.0}));
+    s["initial"]["velocities"] = list_of(json::array({0.0, 0.0, 0.0}));
+    s["topology"]["edges"] = list_of(json::array({0, 0}));
+    s["topology"]["backups"] = json{{kMapMarker, list_of(0)}};
+    s["faults"] = list_of(json{{"type", "bias"},
+                               {"link", json::array({0, 0})},
+                               {"agent", 0},
+                               {"start", 0},
+                               {"end", 0},
+                               {"magnitude", 0.0},
+                               {"direction", 0.0}});
+    return s;
+  }();
+  return schema;
+}
+
+bool IsVesselIdKey(const std::string& key) {
+  if (key.empty() || key.size() > 2 || key[0] == '0') return false;
+  if (!std::all_of(key.begin(), key.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    return false;
+  }
+  return std::stoi(key) <= kMaxVessels;
+}
+
+bool CheckPath(const std::string& path, std::vector<PathSegment>* segments, std::string* why) {
+  if (!ParsePath(path, segments, why)) return false;
+  const json* node = &PathSchema();
+  std::string prefix;
+  for (const PathSegment& segment : *segments) {
+    const std::string here =
+        segment.is_index ? Element(prefix, segment.index) : Child(prefix, segment.key);
+    if (node->is_object() && node->contains(kListMarker)) {
+      if (!segment.is_index) {
+        *why = prefix + " is a list: expected an index, got ." + segment.key;
+        return false;
+      }
+      if (segment.index > kMaxPathIndex) {
+        *why = "index " + std::to_string(segment.index) + " of " + prefix + " is too large";
+        return false;
+      }
+      node = &(*node)[kListMarker];
+    } else if (node->is_object() && node->contains(kMapMarker)) {
+      if (segment.is_index || !IsVesselIdKey(segment.key)) {
+        *why = prefix + " is keyed by receiver id (e.g. " + prefix + ".4)";
+        return false;
+      }
+      node = &(*node)[kMapMarker];
+    } else if (node->is_object()) {
+      if (segment.is_index) {
+        *why = (prefix.empty() ? std::string("the scenario") : prefix) + " is not a list";
+        return false;
+      }
+      const auto it = node->find(segment.key);
+      if (it == node->end()) {
+        *why = "no key \"" + segment.key + "\" in " +
+               (prefix.empty() ? std::string("the scenario") : prefix);
+        return false;
+      }
+      node = &*it;
+    } else if (node->is_array()) {
+      if (!segment.is_index) {
+        *why = prefix + " is a list: expected an index, got ." + segment.key;
+        return false;
+      }
+      if (segment.index >= node->size()) {
+        *why = prefix + " has " + std::to_string(node->size()) + " entries";
+        return false;
+      }
+      node = &(*node)[segment.index];
+    } else {
+      *why = prefix + " is a single value";
+      return false;
+    }
+    prefix = here;
+  }
+  return true;
+}
+
+// `initial.velocities` is "uniform" by default; writing one component needs
+// the explicit list that "uniform" stands for.
+json UniformVelocities(const json& doc) {
+  std::size_t n = ScenarioDefaults()["formation"]["offsets"].size();
+  double speed = ScenarioDefaults()["reference"]["speed"].get<double>();
+  if (doc.is_object()) {
+    const auto formation = doc.find("formation");
+    if (formation != doc.end() && formation->is_object()) {
+      const auto offsets = formation->find("offsets");
+      if (offsets != formation->end() && offsets->is_array()) n = offsets->size();
+    }
+    const auto reference = doc.find("reference");
+    if (reference != doc.end() && reference->is_object()) {
+      const auto v = reference->find("speed");
+      if (v != reference->end() && v->is_number()) speed = v->get<double>();
+    }
+  }
+  json list = json::array();
+  for (std::size_t i = 0; i < n; ++i) list.push_back(json::array({speed, 0.0, 0.0}));
+  return list;
+}
+
+// Tracks object keys while parsing, so that a duplicated key (which the
+// parser would silently resolve to its last value) is reported with its path.
+class DuplicateKeyFinder {
+ public:
+  bool operator()(int /*depth*/, json::parse_event_t event, json& parsed) {
+    switch (event) {
+      case json::parse_event_t::object_start:
+        EnterValue();
+        frames_.push_back(Frame{true, {}, {}, 0});
+        break;
+      case json::parse_event_t::array_start:
+        EnterValue();
+        frames_.push_back(Frame{false, {}, {}, 0});
+        break;
+      case json::parse_event_t::object_end:
+      case json::parse_event_t::array_end:
+        if (!frames_.empty()) frames_.pop_back();
+        break;
+      case json::parse_event_t::key: {
+        Frame& frame = frames_.back();
+        frame.key = parsed.get<std::string>();
+        if (!frame.keys.insert(frame.key).second && duplicate_.empty()) {
+          duplicate_ = CurrentPath();
+        }
+        break;
+      }
+      case json::parse_event_t::value:
+        EnterValue();
+        break;
+    }
+    return true;
+  }
+
+  // Path of the first duplicated key, or "".
+  const std::string& duplicate() const { return duplicate_; }
+
+ private:
+  struct Frame {
+    bool is_object;
+    std::string key;
+    std::set<std::string> keys;
+    std::size_t count;  // elements seen so far in a list
+  };
+
+  void EnterValue() {
+    if (!frames_.empty() && !frames_.back().is_object) ++frames_.back().count;
+  }
+
+  std::string CurrentPath() const {
+    std::string path;
+    for (const Frame& frame : frames_) {
+      path = frame.is_object ? Child(path, frame.key) : Element(path, frame.count - 1);
+    }
+    return path;
+  }
+
+  std::vector<Frame> frames_;
+  std::string duplicate_;
+};
+
+}  // namespace
+
+InputError::InputError(std::string file, std::string json_path, const std::string& message)
+    : std::runtime_error(FormatWhat(file, json_path, message)),
+      file_(std::move(file)),
+      json_path_(std::move(json_path)),
+      message_(message) {}
+
+const json& ScenarioDefaults() {
+  static const json defaults = [] {
+    json d = ScenarioToJson(Scenario{});
+    // Derived values stay null so that they follow dt and the upper horizon.
+    d["integrator_dt"] = nullptr;
+    d["lower"]["np"] = nullptr;
+    d["lower"]["nc"] = nullptr;
+    return d;
+  }();
+  return defaults;
+}
+
+json ReadJsonFile(const std::string& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in.is_open()) {
+    throw InputError(file, "", std::string("cannot open file: ") + std::strerror(errno));
+  }
+  // A directory opens on Linux, and reading it fails only later.
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec)) {
+    throw InputError(file, "", "cannot open file: it is a directory");
+  }
+  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  if (in.bad()) throw InputError(file, "", "cannot read file");
+  DuplicateKeyFinder finder;
+  json doc;
+  try {
+    doc = json::parse(text, std::ref(finder));
+  } catch (const json::parse_error& e) {
+    // nlohmann's message already names line and column; drop its
+    // "[json.exception.parse_error.101] " prefix.
+    std::string what = e.what();
+    const std::size_t bracket = what.find("] ");
+    if (bracket != std::string::npos) what = what.substr(bracket + 2);
+    throw InputError(file, "", "malformed JSON (byte " + std::to_string(e.byte) + "): " + what);
+  }
+  if (!finder.duplicate().empty()) throw InputError(file, finder.duplicate(), "duplicate key");
+  return doc;
+}
+
+Scenario ScenarioFromJson(const json& doc, const std::string& source) {
+  return ScenarioParser(source).Parse(doc);
+}
+
+json ScenarioToJson(const Scenario& s) {
+  const auto list2 = [](const std::vector<std::array<double, 2>>& v) {
+    json out = json::array();
+    for (const auto& e : v) out.push_back(e);
+    return out;
+  };
+  const auto list3 = [](const std::vector<std::array<double, 3>>& v) {
+    json out = json::array();
+    for (const auto& e : v) out.push_back(e);
+    return out;
+  };
+
+  json doc;
+  doc["name"] = s.name;
+  doc["steps"] = s.steps;
+  doc["dt"] = s.dt;
+  doc["plant"] = ToString(s.plant);
+  doc["vessel"] = s.vessel;
+  doc["integrator_dt"] = s.integrator_step();
+  doc["algorithm"] = ToString(s.algorithm);
+  doc["horizon"] = {{"np", s.horizon.np}, {"nc", s.horizon.nc}};
+  doc["upper"] = {{"Q", s.upper.Q},
+                  {"R", s.upper.R},
+                  {"F", s.upper.F},
+                  {"G", s.upper.G},
+                  {"terminal", s.upper.terminal},
+                  {"input_min", s.upper.input_min},
+                  {"input_max", s.upper.input_max},
+                  {"kinematics", ToString(s.upper.kinematics)}};
+  doc["lower"] = {{"Q", s.lower.Q},
+                  {"R", s.lower.R},
+                  {"input_min", s.lower.input_min},
+                  {"input_max", s.lower.input_max},
+                  {"substeps", s.lower.substeps},
+                  {"reference", ToString(s.lower.reference)},
+                  {"np", s.lower_np()},
+                  {"nc", s.lower_nc()}};
+  doc["reference"] = {
+      {"start", s.reference.start}, {"heading", s.reference.heading}, {"speed", s.reference.speed}};
+  doc["formation"] = {{"offsets", list2(s.offsets)}};
+  doc["initial"] = {{"poses", list3(s.initial_poses)}};
+  if (s.initial_velocities.empty()) {
+    doc["initial"]["velocities"] = "uniform";
+  } else {
+    doc["initial"]["velocities"] = list3(s.initial_velocities);
+  }
+  json edges = json::array();
+  for (const auto& e : s.topology.edges) edges.push_back(e);
+  json backups = json::object();
+  for (const auto& [receiver, senders] : s.topology.backups) {
+    backups[std::to_string(receiver)] = senders;
+  }
+  doc["topology"] = {{"edges", edges}, {"backups", backups}};
+  doc["pv"] = {{"sigma", s.pv.sigma},
+               {"gain", s.pv.gain},
+               {"residual", ToString(s.pv.residual)},
+               {"detector", ToString(s.pv.detector)},
+               {"drop_timeout", s.pv.drop_timeout}};
+  const DisturbanceConfig& d = s.disturbance;
+  doc["disturbance"] = {
+      {"current", {{"speed", d.current.speed}, {"direction", d.current.direction}}},
+      {"force", {{"surge", d.force.surge}, {"sway", d.force.sway}, {"yaw", d.force.yaw}}},
+      {"gust", {{"std", d.gust.std}, {"tau", d.gust.tau}}}};
+  json faults = json::array();
+  for (const FaultConfig& f : s.faults) {
+    json fault = {{"type", ToString(f.type)},
+                  {"start", f.start},
+                  {"end", f.end},
+                  {"magnitude", f.magnitude},
+                  {"direction", f.direction}};
+    if (IsLinkFault(f.type)) {
+      fault["link"] = f.link;
+    } else {
+      fault["agent"] = f.agent;
+    }
+    faults.push_back(fault);
+  }
+  doc["faults"] = faults;
+  doc["success"] = {{"tolerance", s.success.tolerance},
+                    {"hold", s.success.hold},
+                    {"settle_within", s.success.settle_within},
+                    {"recover_within", s.success.recover_within},
+                    {"diverged", s.success.diverged}};
+  return doc;
+}
+
+bool IsValidScenarioPath(const std::string& path, std::string* why) {
+  std::vector<PathSegment> segments;
+  std::string reason;
+  const bool ok = CheckPath(path, &segments, &reason);
+  if (!ok && why) *why = reason;
+  return ok;
+}
+
+void SetScenarioPath(json* doc,
+                     const std::string& path,
+                     const json& value,
+                     const std::string& source) {
+  std::vector<PathSegment> segments;
+  std::string why;
+  if (!CheckPath(path, &segments, &why)) {
+    throw InputError(source, path, "unknown scenario path (" + why + ")");
+  }
+  if (!doc->is_null() && !doc->is_object()) {
+    throw InputError(source, "", "the scenario is not a JSON object");
+  }
+  // Edit a copy so that a failure half-way leaves *doc as it was.
+  json result = doc->is_null() ? json::object() : *doc;
+  json* node = &result;
+  // The defaults at the same location, while the path stays inside them.
+  const json* defaults = &ScenarioDefaults();
+  std::string prefix;
+  for (std::size_t i = 0; i < segments.size(); ++i) {
+    const PathSegment& segment = segments[i];
+    if (segment.is_index) {
+      if (!node->is_array()) {
+        if (prefix == "initial.velocities" &&
+            (node->is_null() || (node->is_string() && node->get<std::string>() == "uniform"))) {
+          *node = UniformVelocities(result);
+        } else if (!node->is_null()) {
+          throw InputError(source, prefix, "is not a list (it is " + Describe(*node) + ")");
+        } else if (defaults && defaults->is_array()) {
+          // Writing one element of an omitted list changes that element of
+          // the default list, not the list as a whole.
+          *node = *defaults;
+        } else {
+          *node = json::array();
+        }
+      }
+      while (node->size() <= segment.index) {
+        // A new fault is an object to be filled by further paths; elements of
+        // other lists stay null until set, and loading names any left unset.
+        node->push_back(prefix == "faults" ? json::object() : json());
+      }
+      node = &(*node)[segment.index];
+      defaults = (defaults && defaults->is_array() && segment.index < defaults->size())
+                     ? &(*defaults)[segment.index]
+                     : nullptr;
+      prefix = Element(prefix, segment.index);
+    } else {
+      if (!node->is_object()) {
+        if (!node->is_null()) {
+          throw InputError(source, prefix, "is not an object (it is " + Describe(*node) + ")");
+        }
+        // Backups are one value as a whole (a file's map replaces the
+        // default map), so editing one receiver starts from the default map;
+        // other objects default key by key and start empty.
+        *node = (prefix == "topology.backups" && defaults && defaults->is_object())
+                    ? *defaults
+                    : json::object();
+      }
+      node = &(*node)[segment.key];
+      if (defaults && defaults->is_object()) {
+        const auto it = defaults->find(segment.key);
+        defaults = it == defaults->end() ? nullptr : &*it;
+      } else {
+        defaults = nullptr;
+      }
+      prefix = Child(prefix, segment.key);
+    }
+  }
+  *node = value;
+  *doc = std::move(result);
+}
+
+std::pair<std::string, json> ParseSetArgument(const std::string& arg) {
+  const std::size_t eq = arg.find('=');
+  if (eq == std::string::npos) throw InputError("--set", arg, "expected PATH=VALUE");
+  std::string path = arg.substr(0, eq);
+  if (path.empty()) throw InputError("--set", arg, "empty path before '='");
+  const std::string text = arg.substr(eq + 1);
+  json value = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (value.is_discarded()) value = text;
+  return {std::move(path), std::move(value)};
+}
+
+Scenario LoadScenario(const std::string& file, const std::vector<std::string>& sets) {
+  json doc = ReadJsonFile(file);
+  for (const std::string& arg : sets) {
+    auto [path, value] = ParseSetArgument(arg);
+    SetScenarioPath(&doc, path, value, "--set");
+  }
+  return ScenarioFromJson(doc, file);
+}
+
+void WriteJsonAtomically(const std::string& file, const json& doc, int indent) {
+  std::string text;
+  try {
+    // Serialize first: invalid UTF-8 in a string throws here, before any file
+    // exists.
+    text = doc.dump(indent) + "\n";
+  } catch (const json::exception& e) {
+    throw std::runtime_error("cannot write " + file + ": " + e.what());
+  }
+  const std::string temp = file + ".tmp." + std::to_string(::getpid());
+  {
+    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
+    if (!out.is_open()) {
+      throw std::runtime_error("cannot write " + temp + ": " + std::strerror(errno));
+    }
+    out.write(text.data(), static_cast<std::streamsize>(text.size()));
+    out.flush();
+    out.close();
+    if (out.fail()) {
+      std::remove(temp.c_str());
+      throw std::runtime_error("cannot write " + temp + " (disk full?)");
+    }
+  }
+  if (std::rename(temp.c_str(), file.c_str()) != 0) {
+    const std::string reason = std::strerror(errno);
+    std::remove(temp.c_str());
+    throw std::runtime_error("cannot rename " + temp + " to " + file + ": " + reason);
+  }
+}
+
+}  // namespace usvdmpc
