@@ -1,10 +1,13 @@
 #include "usvdmpc/lower_layer.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "layer_common.h"
 
 namespace usvdmpc {
+
+using internal::ScalarPart;
 
 int LowerResidualCount(int np) { return 5 * np; }
 
@@ -16,6 +19,7 @@ struct LowerData {
   const LowerLayerProblem* problem = nullptr;
   Eigen::Vector3d sqrt_Q;
   Eigen::Vector2d sqrt_R;
+  double substep_s = 0.0;
 };
 
 // Residuals of SPEC §10 for N_c = NC inputs: for each k = 0..Np-1 the input
@@ -35,8 +39,15 @@ struct LowerResidual {
       const T* tk = tau + 2 * std::min(k, NC - 1);
       const Eigen::Matrix<T, 2, 1> tau_k(tk[0], tk[1]);
       for (int a = 0; a < 2; ++a) *r++ = data->sqrt_R[a] * (tk[a] - p.tau_eq[a]);
-      nu = Rk4VelocityStep<T>(*data->model, nu, tau_k, p.tau_d, o.dt_s);
+      for (int q = 0; q < o.prediction_substeps; ++q) {
+        nu = Rk4VelocityStep<T>(*data->model, nu, tau_k, p.tau_d, data->substep_s);
+      }
       for (int a = 0; a < 3; ++a) *r++ = data->sqrt_Q[a] * (nu[a] - p.nu_ref[k + 1][a]);
+    }
+    // A diverging prediction is reported as a failed evaluation: Ceres then
+    // shrinks its step instead of logging non-finite residuals.
+    for (int i = 0; i < LowerResidualCount(o.np); ++i) {
+      if (!std::isfinite(ScalarPart(residual[i]))) return false;
     }
     return true;
   }
@@ -55,7 +66,10 @@ void LowerRollout(const VesselModel& model,
   Eigen::Vector3d nu = nu0;
   const int nc = static_cast<int>(inputs.size());
   for (int k = 0; k < o.np; ++k) {
-    nu = Rk4VelocityStep<double>(model, nu, inputs[std::min(k, nc - 1)], tau_d, o.dt_s);
+    for (int q = 0; q < o.prediction_substeps; ++q) {
+      nu = Rk4VelocityStep<double>(model, nu, inputs[std::min(k, nc - 1)], tau_d,
+                                   o.dt_s / o.prediction_substeps);
+    }
     (*trajectory)[k + 1] = nu;
   }
 }
@@ -90,6 +104,7 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
   im.data.options = &options_;
   im.data.sqrt_Q = options_.Q.cwiseSqrt();
   im.data.sqrt_R = options_.R.cwiseSqrt();
+  im.data.substep_s = options_.dt_s / options_.prediction_substeps;
   im.solver_options =
       internal::LayerSolverOptions(options_.function_tolerance, options_.max_iterations);
   // The structure never changes: one problem for the life of the workspace.

@@ -25,7 +25,8 @@ bool SameUpperOptions(const UpperLayerOptions& a, const UpperLayerOptions& b) {
 }
 
 bool SameLowerOptions(const LowerLayerOptions& a, const LowerLayerOptions& b) {
-  return a.dt_s == b.dt_s && a.np == b.np && a.nc == b.nc && a.Q == b.Q && a.R == b.R &&
+  return a.dt_s == b.dt_s && a.prediction_substeps == b.prediction_substeps && a.np == b.np &&
+         a.nc == b.nc && a.Q == b.Q && a.R == b.R &&
          a.input_min == b.input_min && a.input_max == b.input_max &&
          a.function_tolerance == b.function_tolerance && a.max_iterations == b.max_iterations;
 }
@@ -80,6 +81,10 @@ UpperLayerOptions UpperOptionsFor(const Scenario& s) {
 LowerLayerOptions LowerOptionsFor(const Scenario& s) {
   LowerLayerOptions o;
   o.dt_s = s.dt / s.lower.substeps;
+  const double max_step = MakeVesselModel(s.vessel).max_prediction_step_s;
+  if (max_step > 0.0) {
+    o.prediction_substeps = std::max(1, static_cast<int>(std::ceil(o.dt_s / max_step - 1e-9)));
+  }
   o.np = s.lower_np();
   o.nc = s.lower_nc();
   o.Q = ToVector(s.lower.Q);

@@ -76,6 +76,9 @@ struct UpperResidual {
     *r++ = data->sqrt_terminal[0] * (x - zt.x());
     *r++ = data->sqrt_terminal[1] * (y - zt.y());
     *r++ = data->sqrt_terminal[2] * WrappedDifference(psi - zt.z());
+    for (T* q = residual; q != r; ++q) {
+      if (!std::isfinite(ScalarPart(*q))) return false;
+    }
     return true;
   }
 };

@@ -53,6 +53,7 @@ VesselModel MakeVesselModel(const std::string& preset) {
     v.B << 1.0, 0.0, 0.0, 0.0, 0.0, 1.0;
     v.tau_min << -2.0, -1.5;
     v.tau_max << 2.0, 1.5;
+    v.max_prediction_step_s = 0.25;
   } else {
     throw std::invalid_argument("unknown vessel preset '" + preset + "'");
   }

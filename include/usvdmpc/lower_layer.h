@@ -1,8 +1,9 @@
 // Lower layer: the velocity-tracking MPC of paper §3.2 (problem P_i), SPEC §10.
 //
 // Decision variables tau(0..N_c-1), tau = (thrust, rudder), box bounded, move
-// blocking beyond N_c. Prediction: one RK4 step of the vessel dynamics per
-// lower period h, from the current velocity nu(0):
+// blocking beyond N_c. Prediction: RK4 of the vessel dynamics over each lower
+// period h (one step, or `prediction_substeps` steps of h / substeps for a
+// vessel whose damping makes a long step unstable), from nu(0):
 //
 //   nu(k+1) = RK4(nu(k), tau(k), tau_d, h)
 //
@@ -23,6 +24,7 @@ namespace usvdmpc {
 
 struct LowerLayerOptions {
   double dt_s = 2.0;  // lower-layer period h
+  int prediction_substeps = 1;  // RK4 steps per lower period in the prediction
   int np = 5;
   int nc = 4;
   Eigen::Vector3d Q = Eigen::Vector3d::Ones();

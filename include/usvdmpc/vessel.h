@@ -36,6 +36,9 @@ struct VesselModel {
   // Hard input bounds of the actuators.
   Eigen::Vector2d tau_min = Eigen::Vector2d::Constant(-1.0);
   Eigen::Vector2d tau_max = Eigen::Vector2d::Constant(1.0);
+  // Longest RK4 step the lower-layer prediction may take (0: one step per
+  // lower period). Strong nonlinear damping makes a 2 s RK4 step unstable.
+  double max_prediction_step_s = 0.0;
 
   // Derived: M = M_RB + M_A and its inverse (filled by Finalize()).
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
@@ -77,9 +80,18 @@ Eigen::Matrix<T, 3, 1> VelocityDerivative(const VesselModel& v,
                                           const Eigen::Matrix<T, 3, 1>& nu,
                                           const Eigen::Matrix<T, 2, 1>& tau,
                                           const Eigen::Vector3d& tau_d) {
-  const Eigen::Matrix<T, 3, 1> force =
-      v.B.cast<T>() * tau + tau_d.cast<T>() - CoriolisAndDamping(v, nu);
-  return v.M_inv.cast<T>() * force;
+  // Written out with double coefficients: casting M^-1 and B to T would turn
+  // each product into a Jet-by-Jet product in the autodiff solves.
+  const Eigen::Matrix<T, 3, 1> n = CoriolisAndDamping(v, nu);
+  Eigen::Matrix<T, 3, 1> force;
+  for (int i = 0; i < 3; ++i) {
+    force(i) = v.B(i, 0) * tau(0) + v.B(i, 1) * tau(1) + (tau_d(i) - n(i));
+  }
+  Eigen::Matrix<T, 3, 1> out;
+  for (int i = 0; i < 3; ++i) {
+    out(i) = v.M_inv(i, 0) * force(0) + v.M_inv(i, 1) * force(1) + v.M_inv(i, 2) * force(2);
+  }
+  return out;
 }
 
 // One classic RK4 step of the velocity dynamics with tau held constant.

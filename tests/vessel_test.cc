@@ -1,0 +1,94 @@
+// Each preset's dynamics against derivatives computed by hand from SPEC §4.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "usvdmpc/vessel.h"
+
+namespace usvdmpc {
+namespace {
+
+TEST(VesselTest, PaperPresetMatchesHandDerivative) {
+  const VesselModel v = MakeVesselModel("paper");
+  // m = 30, I_z = 0.3, lambda = 0.02, gamma = 0.01, C(nu)nu = (-m v r, m u r, 0).
+  const Eigen::Vector3d nu(1.2, -0.3, 0.4);
+  const Eigen::Vector2d tau(0.5, -0.8);
+  const Eigen::Vector3d d = VelocityDerivative<double>(v, nu, tau, Eigen::Vector3d::Zero());
+  const double u = 1.2, sway = -0.3, r = 0.4;
+  EXPECT_NEAR(d[0], (0.5 + 30 * sway * r) / 30.0, 1e-12);
+  EXPECT_NEAR(d[1], (0.02 * -0.8 - 30 * u * r) / 30.0, 1e-12);
+  EXPECT_NEAR(d[2], (0.01 * -0.8) / 0.3, 1e-12);
+}
+
+TEST(VesselTest, PaperPresetDisturbanceForceEntersDirectly) {
+  const VesselModel v = MakeVesselModel("paper");
+  const Eigen::Vector3d nu(1.0, 0.0, 0.0);
+  const Eigen::Vector3d d =
+      VelocityDerivative<double>(v, nu, Eigen::Vector2d::Zero(), Eigen::Vector3d(3.0, -6.0, 0.6));
+  EXPECT_NEAR(d[0], 0.1, 1e-12);
+  EXPECT_NEAR(d[1], -0.2, 1e-12);
+  EXPECT_NEAR(d[2], 2.0, 1e-12);
+}
+
+TEST(VesselTest, CyberShip2MatchesHandDerivative) {
+  const VesselModel v = MakeVesselModel("cybership2");
+  const double u = 0.3, sway = 0.05, r = -0.1, tu = 1.5, tr = 0.2;
+  // M = [[m - X_udot, 0, 0], [0, m - Y_vdot, m x_g], [0, m x_g, I_z - N_rdot]].
+  const double m = 23.8, xg = 0.046;
+  Eigen::Matrix3d M;
+  M << m + 2.0, 0, 0, 0, m + 10.0, m * xg, 0, m * xg, 1.76 + 1.0;
+  // Coriolis: c13 = m (x_g r + v) - Y_vdot v; c23 = (m - X_udot) u.
+  const double c13 = m * (xg * r + sway) + 10.0 * sway;
+  const double c23 = (m + 2.0) * u;
+  // Damping.
+  const double d11 = 0.7225 + 1.3274 * std::abs(u) + 5.8664 * u * u;
+  const double d22 = 0.8897 + 36.47 * std::abs(sway);
+  const double d23 = 7.25, d32 = -0.0313;
+  const double d33 = 1.9 + 0.75 * std::abs(r);
+  const Eigen::Vector3d n(-c13 * r + d11 * u, c23 * r + d22 * sway + d23 * r,
+                          c13 * u - c23 * sway + d32 * sway + d33 * r);
+  const Eigen::Vector3d expected = M.inverse() * (Eigen::Vector3d(tu, 0.0, tr) - n);
+  const Eigen::Vector3d d = VelocityDerivative<double>(v, Eigen::Vector3d(u, sway, r),
+                                                       Eigen::Vector2d(tu, tr),
+                                                       Eigen::Vector3d::Zero());
+  EXPECT_NEAR((d - expected).norm(), 0.0, 1e-12);
+  EXPECT_DOUBLE_EQ(v.tau_max[0], 2.0);
+  EXPECT_DOUBLE_EQ(v.tau_max[1], 1.5);
+}
+
+TEST(VesselTest, Rk4IsFourthOrderOnTheCyberShip) {
+  // Halving the step divides the one-step error by ~2^5 for a fourth-order
+  // method; compare against a fine reference solution.
+  const VesselModel v = MakeVesselModel("cybership2");
+  VesselState s0;
+  s0.pose = Eigen::Vector3d(0, 0, 0.3);
+  s0.nu = Eigen::Vector3d(0.8, 0.1, 0.2);
+  const Eigen::Vector2d tau(1.0, 0.3), current(0.05, -0.02);
+  auto integrate = [&](double h, int steps) {
+    VesselState s = s0;
+    for (int i = 0; i < steps; ++i) s = Rk4FullStep(v, s, tau, Eigen::Vector3d::Zero(), current, h);
+    return s;
+  };
+  const VesselState exact = integrate(0.5 / 512, 512);
+  const double e1 = (integrate(0.5, 1).nu - exact.nu).norm();
+  const double e2 = (integrate(0.25, 2).nu - exact.nu).norm();
+  EXPECT_GT(e1 / e2, 10.0);
+}
+
+TEST(VesselTest, EquilibriumInputHoldsTheVelocity) {
+  const VesselModel v = MakeVesselModel("cybership2");
+  const Eigen::Vector3d nu_ref(0.6, 0.0, 0.0);
+  const Eigen::Vector2d tau = EquilibriumInput(v, nu_ref);
+  const Eigen::Vector3d d = VelocityDerivative<double>(v, nu_ref, tau, Eigen::Vector3d::Zero());
+  EXPECT_NEAR(d.norm(), 0.0, 1e-10);
+  // Paper preset on a straight path: zero.
+  EXPECT_NEAR(EquilibriumInput(MakeVesselModel("paper"), Eigen::Vector3d(1, 0, 0)).norm(), 0.0,
+              1e-14);
+}
+
+TEST(VesselTest, UnknownPresetThrows) {
+  EXPECT_THROW(MakeVesselModel("titanic"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace usvdmpc
