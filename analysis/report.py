@@ -1,0 +1,461 @@
+#!/usr/bin/python3
+"""A Markdown report of usvdmpc results: every figure, with what it shows, and a table per sweep.
+
+Draws the figures itself (with plot_run, compare_algorithms and plot_sweep) into --fig-dir
+(default: a `figures/` directory beside the report) and writes the report, linking the figures
+and data files by paths relative to it, e.g.
+
+    report.py --out results/report.md \\
+        --run results/paper.json \\
+        --compare results/paper_faults_dmpc_pv.json results/paper_faults_decentralized.json \\
+                  results/paper_faults_dmpc_no_pv.json \\
+        --summary results/sigma_sweep_summary.json --trials results/sigma_sweep_trials.jsonl
+"""
+
+import datetime
+import math
+import os
+import sys
+
+sys.dont_write_bytecode = True  # no __pycache__ beside the scripts
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import usvdmpc_io as io  # noqa: E402
+import compare_algorithms  # noqa: E402
+import plot_run  # noqa: E402
+import plot_sweep  # noqa: E402
+
+GLOSSARY = """\
+- **Length unit L**: the paper's numbers are used as they stand (the paper writes cm); speeds
+  are in L/s, angles in rad, time in steps of T = `dt` seconds (paper: 2 s).
+- **Formation error E(t)**: the largest distance of a vessel from its desired slot (the leader's
+  reference point plus the slot offset); **shape error S(t)**: the same measured relative to the
+  leader's actual position.
+- **Success** (per trial): converged (E within the tolerance, default 0.1 L, for `hold` steps)
+  within `settle_within` steps, every fault recovered within `recover_within` steps, final E
+  within the tolerance, nothing diverged.
+- **Post-verification** (Algorithm 1 only): each receiver compares a sender's reported position
+  with the position the sender's previous message predicted; a residual r ≥ σ declares the link
+  failed, and the receiver switches to a backup sender. **Detection**: a declaration on a link
+  that a fault corrupts, within its window; **detection delay**: steps from the fault's start
+  to that declaration; **false alarm**: a declaration on a link no fault corrupts.
+- **Recovery steps**: from a fault's start back into the tolerance band (0: E never left it).
+- **Rates** carry Wilson 95% intervals `[lo, hi]`; "—" means not applicable (e.g. detection
+  rates of algorithms without post-verification) or no data.
+- **Algorithms** (paper §5.2): Algorithm 1 = `dmpc_pv` (DMPC with post-verification),
+  Algorithm 2 = `decentralized` (no neighbour terms), Algorithm 3 = `dmpc_no_pv` (the DMPC of
+  the paper's reference [40], no post-verification).
+"""
+
+
+class Report:
+    def __init__(self, path):
+        self.path = path
+        self.dir = os.path.dirname(os.path.abspath(path))
+        self.lines = []
+        self.figure_count = 0
+        self.figures = []
+
+    def add(self, text=""):
+        self.lines.append(text)
+
+    def rel(self, path):
+        return os.path.relpath(os.path.abspath(path), self.dir).replace(os.sep, "/")
+
+    def figure(self, fig):
+        self.figure_count += 1
+        self.figures.append(fig)
+        self.add(f"![{_md(fig.title)}]({self.rel(fig.path)})")
+        self.add("")
+        self.add(f"*Figure {self.figure_count} ([{os.path.basename(fig.path)}]({self.rel(fig.path)})).* "
+                 f"{_md(fig.caption)}")
+        self.add("")
+
+    def table(self, header, rows):
+        self.add("| " + " | ".join(header) + " |")
+        self.add("|" + "|".join("---" for _ in header) + "|")
+        for row in rows:
+            self.add("| " + " | ".join(_md(str(x)).replace("\n", " ") for x in row) + " |")
+        self.add("")
+
+    def write(self):
+        text = "\n".join(self.lines).rstrip() + "\n"
+        tmp = f"{self.path}.tmp.{os.getpid()}"
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+            os.replace(tmp, self.path)
+        except OSError as error:
+            raise io.InputError(f"{self.path}: cannot write: {error.strerror}")
+
+
+def _md(text):
+    return str(text).replace("|", "\\|")
+
+
+def _anchor(title):
+    out = "".join(ch for ch in title.lower() if ch.isalnum() or ch in " -_").strip()
+    return out.replace(" ", "-")
+
+
+# ---------------------------------------------------------------------------------------------
+# Runs
+
+
+def _window_peak(run, fault):
+    """The largest formation error over [start, end + recover_within) from the per-step series."""
+    fe = [io.num(x) for x in run["formation_error"]]
+    within = io.dig(run, "scenario", "success", "recover_within")
+    end = int(fault["end"]) + (int(within) if io.finite(within) else 0)
+    window = [v for v in fe[max(int(fault["start"]), 0):min(end, len(fe))] if math.isfinite(v)]
+    return max(window) if window else None
+
+
+def run_section(report, run, figures):
+    sc = run["scenario"]
+    m = run.get("metrics") or {}
+    title = f"{sc.get('name', 'run')} — {io.algorithm_label(sc.get('algorithm'))}, {sc.get('plant', 'kinematic')} plant"
+    report.add(f"### {title}")
+    report.add("")
+    report.add(f"Data: [{os.path.basename(run['_path'])}]({report.rel(run['_path'])}). "
+               f"{len(run['vessels'])} vessels, {io.steps_of(run)} steps of {io.fmt(run['dt'])} s, "
+               f"vessel model `{sc.get('vessel', 'paper')}`, horizon N_p = {io.dig(sc, 'horizon', 'np')}, "
+               f"N_c = {io.dig(sc, 'horizon', 'nc')}, σ = {io.fmt(io.dig(sc, 'pv', 'sigma'))} L.")
+    faults = sc.get("faults") or []
+    report.add("Faults: " + ("; ".join(io.fault_label(f, i) for i, f in enumerate(faults)) if faults else "none") + ".")
+    report.add("")
+    report.table(["converged step", "final E (L)", "peak E after convergence (L)", "RMS E (L)",
+                  "false alarms", "success"],
+                 [[io.fmt(m.get("converged_step")), io.fmt(m.get("final_formation_error")),
+                   io.fmt(m.get("peak_formation_error")), io.fmt(m.get("rms_formation_error")),
+                   io.fmt(m.get("false_alarms")), io.fmt(m.get("success"))]])
+    mf = m.get("faults") or []
+    if mf:
+        rows = []
+        for i, f in enumerate(mf):
+            fault = faults[i] if i < len(faults) else {}
+            rows.append([i, io.fault_short(fault) if fault else "?", io.fmt(f.get("detected")),
+                         io.fmt(f.get("detection_delay")), io.fmt(f.get("recovery_steps")),
+                         io.fmt(f.get("peak_formation_error"))])
+        report.table(["fault", "what", "detected", "delay (steps)", "recovery (steps)",
+                      "peak E in window (L)"], rows)
+    events = io.event_summary(run)
+    if events:
+        report.add("Post-verification events: " + "; ".join(events) + ".")
+        report.add("")
+    elif faults and sc.get("algorithm") == "dmpc_pv":
+        report.add("Post-verification events: none.")
+        report.add("")
+    solver = run.get("solver") or {}
+    rows = []
+    for layer in ("upper", "lower"):
+        s = solver.get(layer) or {}
+        rows.append([layer, io.fmt(s.get("count")), io.fmt(s.get("mean_us")), io.fmt(s.get("p50_us")),
+                     io.fmt(s.get("p95_us")), io.fmt(s.get("p99_us")), io.fmt(s.get("max_us")),
+                     io.fmt(s.get("mean_iterations")), io.fmt(s.get("failures"))])
+    if any(solver.get(layer) for layer in ("upper", "lower")):
+        report.add("Solve times (wall time per solve, µs, on this machine):")
+        report.add("")
+        report.table(["layer", "solves", "mean", "p50", "p95", "p99", "max", "iterations/solve", "failures"], rows)
+        mtr = io.dig(solver, "upper", "max_terminal_residual")
+        if io.finite(mtr):
+            report.add(f"Largest upper-layer terminal residual √w_T·‖z^p(N_p) − z_des(N_p)‖: {io.fmt(mtr)}.")
+            report.add("")
+    for fig in figures:
+        report.figure(fig)
+
+
+def _compare_highlights(runs):
+    out = []
+    for r in compare_algorithms._order(runs):
+        m = r.get("metrics") or {}
+        faults = r["scenario"].get("faults") or []
+        peaks = [_window_peak(r, f) for f in faults]
+        text = f"{r['scenario'].get('name')}, {io.algorithm_label(r['scenario'].get('algorithm'))}: " \
+               f"{'success' if m.get('success') else 'failure'}"
+        if peaks:
+            text += ", largest formation error in the fault windows " + \
+                    " and ".join(f"{io.fmt(p)} L" for p in peaks)
+        dets = [f.get("detected") for f in m.get("faults") or []]
+        if any(d is not None for d in dets):
+            text += f", {sum(1 for d in dets if d)}/{len(dets)} faults detected"
+        if m.get("false_alarms"):
+            text += f", {m['false_alarms']} false alarms"
+        out.append(text + ".")
+    return out
+
+
+def compare_section(report, runs, fig):
+    runs = compare_algorithms._order(runs)
+    sc = runs[0]["scenario"]
+    faults = sc.get("faults") or []
+    report.add(f"Scenario `{sc.get('name')}` with "
+               + ("; ".join(io.fault_label(f, i) for i, f in enumerate(faults)) if faults else "no fault")
+               + ", run once per algorithm. Data: "
+               + ", ".join(f"[{os.path.basename(r['_path'])}]({report.rel(r['_path'])})" for r in runs) + ".")
+    report.add("")
+    header = ["algorithm", "success", "converged step", "final E (L)", "false alarms"]
+    for i, _ in enumerate(faults):
+        header += [f"fault {i}: detected (delay)", f"fault {i}: recovery (steps)", f"fault {i}: max E in window (L)"]
+    rows = []
+    for r in runs:
+        m = r.get("metrics") or {}
+        row = [io.algorithm_label(r["scenario"].get("algorithm")), io.fmt(m.get("success")),
+               io.fmt(m.get("converged_step")), io.fmt(m.get("final_formation_error")),
+               io.fmt(m.get("false_alarms"))]
+        mf = m.get("faults") or []
+        for i, fault in enumerate(faults):
+            f = mf[i] if i < len(mf) else {}
+            det = io.fmt(f.get("detected"))
+            if f.get("detected"):
+                det += f" ({io.fmt(f.get('detection_delay'))})"
+            row += [det, io.fmt(f.get("recovery_steps")), io.fmt(_window_peak(r, fault))]
+        rows.append(row)
+    report.table(header, rows)
+    report.add("\"max E in window\" is the largest formation error from the fault's start to "
+               "`recover_within` steps after its end, read from the per-step series.")
+    report.add("")
+    report.figure(fig)
+
+
+# ---------------------------------------------------------------------------------------------
+# Sweeps
+
+
+def sweep_section(report, summary, figures, trials_path=None):
+    grid = plot_sweep.Grid(summary)
+    spec = summary.get("sweep") or {}
+    meta = summary.get("meta") or {}
+    if spec.get("description"):
+        report.add(str(spec["description"]))
+        report.add("")
+    base = spec.get("scenario")
+    base_text = f"`{base}`" if isinstance(base, str) else "an inline scenario" if base else "?"
+    report.add(f"Data: [{os.path.basename(summary['_path'])}]({report.rel(summary['_path'])})"
+               + (f", per-trial records [{os.path.basename(trials_path)}]({report.rel(trials_path)})"
+                  if trials_path else "") + ".")
+    report.add("")
+    report.add(f"- Base scenario {base_text}; {len(grid.cells)} cells × {spec.get('trials', '?')} trials, "
+               f"master seed {spec.get('seed', meta.get('seed', '?'))} (common random numbers: trial k of "
+               f"every cell sees the same draws and disturbances).")
+    if grid.keys:
+        report.add("- Grid: " + "; ".join(
+            f"`{k}` ∈ {{{', '.join(grid.label(k, v) for v in grid.values[k])}}}" for k in grid.keys) + ".")
+    random_spec = spec.get("random")
+    if isinstance(random_spec, dict) and random_spec:
+        report.add("- Drawn per trial: " + "; ".join(
+            f"`{k}` ~ {_draw_text(v)}" for k, v in random_spec.items()) + ".")
+    if meta:
+        report.add(f"- Run: {io.fmt(meta.get('trials'))} trials on {io.fmt(meta.get('threads'))} threads in "
+                   f"{io.fmt(meta.get('wall_seconds'))} s ({io.fmt(meta.get('trials_per_second'))} trials/s); "
+                   f"usvdmpc {meta.get('version', '?')} (commit {str(meta.get('git_commit', '?'))[:12]}), "
+                   f"{meta.get('compiler', '?')}, {meta.get('build_type', '?')} build, Ceres "
+                   f"{meta.get('ceres_version', '?')}, Eigen {meta.get('eigen_version', '?')}.")
+    bad = [(i, c) for i, c in enumerate(grid.cells) if c.get("failed_trials") or c.get("invalid_trials")]
+    if bad:
+        report.add("- **Trials that did not complete**: " + "; ".join(
+            f"cell {i}: {c.get('failed_trials', 0)} failed, {c.get('invalid_trials', 0)} invalid"
+            for i, c in bad) + " (see the summary's `errors`).")
+    report.add("")
+    keys = grid.swept or grid.keys
+    header = ["cell"] + [f"`{k}`" for k in keys] + [
+        "trials", "success [95% CI]", "detection [95% CI]", "false alarms [95% CI]",
+        "delay p50/p95/max (steps)", "recovered: p50/p95/max (steps)", "peak E p50/p95 (L)",
+        "upper µs p50/p95/p99", "lower µs p50/p95/p99", "diverged"]
+    rows = []
+    for i, c in enumerate(grid.cells):
+        det = c.get("detection") or {}
+        rec = c.get("recovery_steps") or {}
+        delay = det.get("delay_steps") or {}
+        peak = io.dig(c, "formation_error", "peak") or {}
+        up = io.dig(c, "solve_time_us", "upper") or {}
+        lo = io.dig(c, "solve_time_us", "lower") or {}
+        faults = det.get("faults")
+        detection = io.fmt_rate(det.get("rate"), det.get("ci95"))
+        if detection != "—" and io.finite(faults):
+            detection += f" of {int(faults)}"
+        recovered = "—"
+        if io.finite(rec.get("recovered")) and not (io.finite(faults) and faults == 0):
+            recovered = (f"{int(rec['recovered'])}" + (f"/{int(faults)}" if io.finite(faults) else "")
+                         + f": {_triple(rec)}")
+        rows.append([i] + [grid.label(k, c["params"].get(k)) for k in keys] + [
+            io.fmt(c.get("trials")),
+            io.fmt_rate(io.dig(c, "success", "rate"), io.dig(c, "success", "ci95")),
+            detection,
+            io.fmt_rate(det.get("false_alarm_rate"), det.get("false_alarm_ci95")),
+            _triple(delay), recovered,
+            f"{io.fmt(peak.get('p50'))} / {io.fmt(peak.get('p95'))}",
+            f"{io.fmt(up.get('p50'))} / {io.fmt(up.get('p95'))} / {io.fmt(up.get('p99'))}",
+            f"{io.fmt(lo.get('p50'))} / {io.fmt(lo.get('p95'))} / {io.fmt(lo.get('p99'))}",
+            io.fmt(c.get("diverged"))])
+    report.table(header, rows)
+    report.add("Success is per trial, detection per fault, false alarms per trial (a trial with at "
+               "least one false declaration); delays over the detected faults, recovery over the faults "
+               "that recovered (recovered/faults). Solve times are per solve, on the sweep's threads.")
+    report.add("")
+    for fig in figures:
+        report.figure(fig)
+
+
+def _triple(s):
+    if not s or not any(io.finite(s.get(k)) for k in ("p50", "p95", "max")):
+        return "—"
+    return f"{io.fmt(s.get('p50'))} / {io.fmt(s.get('p95'))} / {io.fmt(s.get('max'))}"
+
+
+def _draw_text(draw):
+    if isinstance(draw, dict) and len(draw) == 1:
+        kind, arg = next(iter(draw.items()))
+        if kind in ("uniform", "uniform_int") and isinstance(arg, list) and len(arg) == 2:
+            return f"{kind}[{io.fmt(arg[0])}, {io.fmt(arg[1])}]"
+        if kind == "normal" and isinstance(arg, list) and len(arg) == 2:
+            return f"normal(mean {io.fmt(arg[0])}, std {io.fmt(arg[1])})"
+        if kind == "choice":
+            return "a link of the normal topology" if arg == "edges" else \
+                f"one of {{{', '.join(io.value_label('', a) for a in arg)}}}" if isinstance(arg, list) else str(arg)
+    return io.value_label("", draw)
+
+
+# ---------------------------------------------------------------------------------------------
+# Benchmarks (optional: Google Benchmark JSON from scripts/bench.sh)
+
+
+def bench_section(report, path):
+    doc = io.load_plain_json(path)
+    if not isinstance(doc, dict) or not isinstance(doc.get("benchmarks"), list):
+        raise io.InputError(f"{path}: not a Google Benchmark JSON file (no \"benchmarks\" array)")
+    report.add(f"Data: [{os.path.basename(path)}]({report.rel(path)}).")
+    ctx = doc.get("context") or {}
+    if ctx:
+        report.add(f"Machine: {ctx.get('num_cpus', '?')} CPUs at {ctx.get('mhz_per_cpu', '?')} MHz, "
+                   f"library build {ctx.get('library_build_type', '?')}, {ctx.get('date', '')}.")
+    report.add("")
+    rows = []
+    for b in doc["benchmarks"]:
+        if not isinstance(b, dict) or b.get("run_type") == "aggregate" and b.get("aggregate_name") != "median":
+            continue
+        unit = b.get("time_unit", "ns")
+        rows.append([b.get("name", "?"), f"{io.fmt(b.get('real_time'))} {unit}", f"{io.fmt(b.get('cpu_time'))} {unit}",
+                     io.fmt(b.get("p50_us")), io.fmt(b.get("p95_us")), io.fmt(b.get("p99_us")),
+                     io.fmt(b.get("iterations_mean"))])
+    report.table(["benchmark", "real time", "CPU time", "p50 µs", "p95 µs", "p99 µs", "iterations/solve"], rows)
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def main():
+    parser = io.make_parser(__doc__.split("\n")[0], __doc__.split("\n", 1)[1])
+    parser.add_argument("--out", default="results/report.md", help="the Markdown file (default results/report.md)")
+    parser.add_argument("--fig-dir", help="where the figures go (default: figures/ beside the report)")
+    parser.add_argument("--out-dir", help="directory for the report and its figures/ (sets --out to "
+                                          "OUT_DIR/report.md)")
+    parser.add_argument("--run", action="append", default=[], metavar="RUN.json",
+                        help="a usvdmpc.run/1 file to report with its figures (repeatable)")
+    parser.add_argument("--compare", nargs="+", metavar="RUN.json",
+                        help="run files of one scenario, one per algorithm, compared side by side")
+    parser.add_argument("--summary", action="append", default=[], metavar="SUMMARY.json",
+                        help="a usvdmpc.summary/1 file (repeatable)")
+    parser.add_argument("--trials", action="append", default=[], metavar="TRIALS.jsonl",
+                        help="per-trial records, matched to --summary in order (repeatable)")
+    parser.add_argument("--bench", metavar="BENCH.json", help="Google Benchmark JSON (scripts/bench.sh)")
+    parser.add_argument("--title", default="usvdmpc results", help="the report's title")
+    args = parser.parse_args()
+    if args.out_dir:
+        args.out = os.path.join(args.out_dir, "report.md")
+    if len(args.trials) > len(args.summary):
+        parser.error("more --trials than --summary (they are matched in order)")
+    if args.compare is not None and len(args.compare) < 2:
+        parser.error("--compare needs at least two RUN.json files")
+    if not (args.run or args.compare or args.summary or args.bench):
+        parser.error("nothing to report: give --run, --compare, --summary or --bench")
+
+    runs = [io.load_run(p) for p in args.run]
+    compared = [io.load_run(p) for p in args.compare or []]
+    summaries = [io.load_summary(p) for p in args.summary]
+    trials = [io.load_trials(p) for p in args.trials] + [None] * (len(summaries) - len(args.trials))
+    out_dir = os.path.dirname(os.path.abspath(args.out))
+    io.ensure_dir(out_dir)
+    fig_dir = io.ensure_dir(args.fig_dir or os.path.join(out_dir, "figures"))
+
+    report = Report(args.out)
+    report.add(f"# {args.title}")
+    report.add("")
+    report.add(f"Generated {datetime.datetime.now().strftime('%Y-%m-%d %H:%M')} by `analysis/report.py` "
+               "from the JSON that `usvdmpc` wrote. The project simulates a formation of six unmanned "
+               "surface vessels under the two-layer distributed MPC of Yang et al. (Drones 2023): an "
+               "upper DMPC on the kinematic model plans each vessel's velocity, a lower MPC on the "
+               "dynamic model computes thrust and rudder, and post-verification detects corrupted "
+               "communication links and switches to backup links.")
+    report.add("")
+    report.add("**Terms.**")
+    report.add("")
+    report.add(GLOSSARY)
+    sections = []
+    sections.append("Key results")
+    if compared:
+        sections.append("Algorithms compared")
+    if runs:
+        sections.append("Single runs")
+    for s in summaries:
+        sections.append(f"Sweep {plot_sweep.sweep_name(s, s['_path'])}")
+    if args.bench:
+        sections.append("Solve-time benchmarks")
+    report.add("Contents: " + " · ".join(f"[{s}](#{_anchor(s)})" for s in sections) + ".")
+    report.add("")
+    highlights_at = len(report.lines)
+    highlights = []
+
+    if compared:
+        report.add("## Algorithms compared")
+        report.add("")
+        fig = compare_algorithms.plot_compare(compared, fig_dir)
+        compare_section(report, compared, fig)
+        highlights += _compare_highlights(compared)
+    if runs:
+        report.add("## Single runs")
+        report.add("")
+        report.add("The paper's figures for each run: trajectories (paper Figs. 5, 10–12), formation "
+                   "error (Fig. 6), upper-layer inputs (Fig. 7), lower-layer output and inputs (Figs. 8–9) "
+                   "and, with post-verification, the residuals it tested.")
+        report.add("")
+        tags = [io.run_tag(r) for r in runs]
+        for i, tag in enumerate(tags):
+            if tags.count(tag) > 1:
+                tags[i] = f"{tag}_{i + 1}"
+        for run, tag in zip(runs, tags):
+            run_section(report, run, plot_run.plot_run(run, fig_dir, tag))
+            highlights.append(f"{run['scenario'].get('name')}, {io.algorithm_label(run['scenario'].get('algorithm'))}, "
+                              f"{run['scenario'].get('plant', 'kinematic')} plant: {plot_run._facts(run)}")
+    for summary, trial_records, trials_path in zip(summaries, trials, args.trials + [None] * len(summaries)):
+        name = plot_sweep.sweep_name(summary, summary["_path"])
+        report.add(f"## Sweep {name}")
+        report.add("")
+        figures = plot_sweep.plot_sweep(summary, fig_dir, name, trial_records)
+        sweep_section(report, summary, figures, trials_path)
+        pooled = plot_sweep.pool(summary["cells"])
+        text = (f"Sweep {name}: {pooled['trials']} trials in {len(summary['cells'])} cells, success "
+                f"{io.fmt_rate(pooled['success_rate'], pooled['success_ci'])} overall")
+        if pooled["detection_rate"] is not None:
+            text += f", detection {io.fmt_rate(pooled['detection_rate'], pooled['detection_ci'])} of faults"
+        if pooled["fa_rate"] is not None:
+            text += f", false alarms in {io.fmt_rate(pooled['fa_rate'], pooled['fa_ci'])} of trials"
+        text += "."
+        for fig in figures:
+            text += "".join(f" {f}" for f in fig.facts)
+        highlights.append(text)
+    if args.bench:
+        report.add("## Solve-time benchmarks")
+        report.add("")
+        bench_section(report, args.bench)
+    if highlights:
+        block = ["## Key results", ""] + [f"- {h}" for h in highlights] + [""]
+        report.lines[highlights_at:highlights_at] = block
+    report.add("---")
+    report.add(f"{report.figure_count} figures, in [{report.rel(fig_dir)}/]({report.rel(fig_dir)}/).")
+    report.write()
+    print(args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    io.run_main(main)
