@@ -69,6 +69,12 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s,
     const FaultConfig& f = s.faults[fi];
     const int window_end = f.end + c.recover_within;  // exclusive
     FaultMetrics fm;
+    if (f.start >= n) {
+      // Never injected (a shortened run): neither detected nor missed.
+      fm.in_run = false;
+      m.faults.push_back(fm);
+      continue;
+    }
     for (size_t di = 0; di < declarations.size(); ++di) {
       const Declaration& d = declarations[di];
       if (d.step < f.start || d.step >= window_end) continue;
@@ -89,8 +95,7 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s,
     for (int t = std::max(f.start, 0); t < std::min(window_end, n); ++t) {
       fm.peak_formation_error = std::max(fm.peak_formation_error, e[t]);
     }
-    if (f.start < n &&
-        (!fm.recovery_steps || *fm.recovery_steps > c.recover_within)) {
+    if (!fm.recovery_steps || *fm.recovery_steps > c.recover_within) {
       all_recovered = false;
     }
     m.faults.push_back(fm);

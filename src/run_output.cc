@@ -62,6 +62,13 @@ json LayerSolveJson(const LayerSolveRecord& r) {
 json TrialMetricsJson(const TrialMetrics& m) {
   json faults = json::array();
   for (const FaultMetrics& f : m.faults) {
+    if (!f.in_run) {
+      faults.push_back({{"detected", nullptr},
+                        {"detection_delay", nullptr},
+                        {"recovery_steps", nullptr},
+                        {"peak_formation_error", nullptr}});
+      continue;
+    }
     faults.push_back({{"detected", m.post_verification ? json(f.detected) : json(nullptr)},
                       {"detection_delay", Optional(f.detection_delay)},
                       {"recovery_steps", Optional(f.recovery_steps)},
@@ -143,6 +150,7 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
   out << buf;
   for (size_t i = 0; i < m.faults.size(); ++i) {
     const FaultMetrics& f = m.faults[i];
+    if (!f.in_run) continue;
     std::string detected = !m.post_verification ? "n/a"
                            : f.detected ? "after " + std::to_string(*f.detection_delay) + " steps"
                                         : "no";

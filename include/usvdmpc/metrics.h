@@ -10,6 +10,7 @@
 namespace usvdmpc {
 
 struct FaultMetrics {
+  bool in_run = true;  // false: the fault starts at or after the last step run
   bool detected = false;
   std::optional<int> detection_delay;  // steps after start; null if not detected
   std::optional<int> recovery_steps;   // null if never back in band
