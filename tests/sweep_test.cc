@@ -1,0 +1,432 @@
+#include "usvdmpc/sweep.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "usvdmpc/run_output.h"
+#include "usvdmpc/scenario_io.h"
+
+namespace usvdmpc {
+namespace {
+
+using nlohmann::json;
+using nlohmann::ordered_json;
+namespace fs = std::filesystem;
+
+::testing::AssertionResult HasSubstr(const std::string& text, const std::string& part) {
+  if (text.find(part) != std::string::npos) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << "\"" << text << "\" does not contain \"" << part << "\"";
+}
+
+SweepSpec Parse(const std::string& text) {
+  return SweepFromJson(ordered_json::parse(text), "test_sweep.json",
+                       USVDMPC_SOURCE_DIR "/experiments");
+}
+
+// Parses and validates `text`; returns the InputError it must raise.
+InputError ExpectSweepError(const std::string& text) {
+  try {
+    ValidateSweep(Parse(text));
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no InputError for " << text;
+  return InputError("", "", "");
+}
+
+// A short scenario (few steps) with a link fault and a gust, so that trials
+// are quick but exercise detection, the random streams and the metrics.
+const char* kSmallSweep = R"({
+  "name": "small",
+  "scenario": {"steps": 8, "disturbance": {"gust": {"std": 0.05}},
+               "faults": [{"type": "bias", "link": [2, 4], "start": 3, "end": 6,
+                           "magnitude": 1.0, "direction": 1.5707963267948966}]},
+  "seed": 2024,
+  "trials": 3,
+  "grid": {"pv.sigma": [0.3, 0.8], "algorithm": ["dmpc_pv", "decentralized"]},
+  "random": {"faults[0].start": {"uniform_int": [2, 4]},
+             "faults[0].magnitude": {"uniform": [0.5, 1.5]},
+             "disturbance.current.speed": {"uniform": [0.0, 0.1]}}
+})";
+
+// The summary without what may differ between runs of the same trials.
+json Deterministic(json summary) {
+  summary.erase("meta");
+  for (json& cell : summary["cells"]) cell.erase("solve_time_us");
+  return summary;
+}
+
+std::vector<json> TrialMetrics(const SweepResult& result) {
+  std::vector<json> out;
+  for (const SweepTrialRecord& r : result.trials) {
+    out.push_back(r.status == TrialStatus::kCompleted ? TrialMetricsJson(r.metrics) : json());
+  }
+  return out;
+}
+
+TEST(SweepParseTest, UnknownScenarioPathIsNamed) {
+  const InputError e = ExpectSweepError(
+      R"({"scenario": "paper.json", "seed": 1, "trials": 1, "grid": {"pv.sigmaa": [0.1]}})");
+  EXPECT_EQ(e.file(), "test_sweep.json");
+  EXPECT_EQ(e.json_path(), "grid[\"pv.sigmaa\"]");
+  EXPECT_TRUE(HasSubstr(e.what(), "unknown scenario path"));
+
+  const InputError r = ExpectSweepError(
+      R"({"scenario": "paper.json", "seed": 1, "trials": 1,
+          "random": {"faults[0].onset": {"uniform_int": [1, 2]}}})");
+  EXPECT_EQ(r.json_path(), "random[\"faults[0].onset\"]");
+}
+
+TEST(SweepParseTest, BadDrawsAndKeysAreNamed) {
+  const std::string head = R"({"scenario": "paper.json", "seed": 1, "trials": 2, )";
+  struct Case {
+    std::string body, path;
+  };
+  const std::vector<Case> cases = {
+      {R"("random": {"pv.sigma": {"uniform": [0.9, 0.1]}}})", "random[\"pv.sigma\"].uniform"},
+      {R"("random": {"pv.sigma": {"uniform": [0.1]}}})", "random[\"pv.sigma\"].uniform"},
+      {R"("random": {"pv.sigma": {"uniform": [0.1, "x"]}}})", "random[\"pv.sigma\"].uniform[1]"},
+      {R"("random": {"horizon.np": {"uniform_int": [3, 4.5]}}})",
+       "random[\"horizon.np\"].uniform_int[1]"},
+      {R"("random": {"pv.sigma": {"normal": [0.5, -0.1]}}})", "random[\"pv.sigma\"].normal[1]"},
+      {R"("random": {"algorithm": {"choice": []}}})", "random[\"algorithm\"].choice"},
+      {R"("random": {"algorithm": {"choice": "vertices"}}})", "random[\"algorithm\"].choice"},
+      {R"("random": {"pv.sigma": {"beta": [1, 2]}}})", "random[\"pv.sigma\"].beta"},
+      {R"("random": {"pv.sigma": {"uniform": [0, 1], "normal": [0, 1]}}})", "random[\"pv.sigma\"]"},
+      {R"("grid": {"pv.sigma": []}})", "grid[\"pv.sigma\"]"},
+      {R"("grid": {"pv.sigma": [0.5]}, "random": {"pv.sigma": {"uniform": [0, 1]}}})",
+       "random[\"pv.sigma\"]"},
+      {R"("grids": {}})", "grids"},
+  };
+  for (const Case& c : cases) {
+    const InputError e = ExpectSweepError(head + c.body);
+    EXPECT_EQ(e.json_path(), c.path) << c.body << " -> " << e.what();
+  }
+  EXPECT_EQ(ExpectSweepError(R"({"scenario": "paper.json", "seed": -1, "trials": 1})").json_path(),
+            "seed");
+  EXPECT_EQ(ExpectSweepError(R"({"scenario": "paper.json", "seed": 1, "trials": 0})").json_path(),
+            "trials");
+  EXPECT_EQ(ExpectSweepError(R"({"seed": 1, "trials": 1})").json_path(), "scenario");
+  EXPECT_EQ(ExpectSweepError(R"({"scenario": "no_such.json", "seed": 1, "trials": 1})").json_path(),
+            "scenario");
+}
+
+TEST(SweepValidateTest, InvalidCellNamesTheGridValue) {
+  // N_c = 6 > N_p = 5 in the second cell.
+  const InputError e = ExpectSweepError(
+      R"({"scenario": "paper.json", "seed": 1, "trials": 1, "grid": {"horizon.nc": [3, 6]}})");
+  EXPECT_EQ(e.json_path(), "grid[\"horizon.nc\"][1]");
+  EXPECT_TRUE(HasSubstr(e.what(), "cell 1"));
+}
+
+TEST(SweepValidateTest, DrawBoundThatBreaksTheScenarioIsNamed) {
+  // Onset up to 40, but the fault ends at 30.
+  const InputError e = ExpectSweepError(R"({
+    "scenario": "paper_faults.json", "seed": 1, "trials": 1,
+    "random": {"faults[0].start": {"uniform_int": [5, 40]}}})");
+  EXPECT_EQ(e.json_path(), "random[\"faults[0].start\"].uniform_int[1]");
+  EXPECT_TRUE(HasSubstr(e.what(), "faults[0].end"));
+}
+
+TEST(SweepValidateTest, ShippedSweepsAreValid) {
+  for (const char* name : {"sigma_sweep.json", "disturbance_sweep.json", "fault_timing_sweep.json",
+                           "horizon_sweep.json"}) {
+    const std::string file = std::string(USVDMPC_SOURCE_DIR "/experiments/") + name;
+    SCOPED_TRACE(file);
+    EXPECT_NO_THROW(ValidateSweep(LoadSweep(file)));
+  }
+}
+
+TEST(SweepCellsTest, CartesianProductInFileOrderLastKeyFastest) {
+  // "pv.sigma" sorts after "algorithm": file order, not alphabetical order,
+  // decides which key varies fastest.
+  const SweepSpec spec = Parse(R"({"scenario": "paper.json", "seed": 1, "trials": 1,
+      "grid": {"pv.sigma": [0.2, 0.4], "algorithm": ["dmpc_pv", "dmpc_no_pv", "decentralized"]}})");
+  ASSERT_EQ(CellCount(spec), 6);
+  const std::vector<json> expected = {{{"pv.sigma", 0.2}, {"algorithm", "dmpc_pv"}},
+                                      {{"pv.sigma", 0.2}, {"algorithm", "dmpc_no_pv"}},
+                                      {{"pv.sigma", 0.2}, {"algorithm", "decentralized"}},
+                                      {{"pv.sigma", 0.4}, {"algorithm", "dmpc_pv"}},
+                                      {{"pv.sigma", 0.4}, {"algorithm", "dmpc_no_pv"}},
+                                      {{"pv.sigma", 0.4}, {"algorithm", "decentralized"}}};
+  for (long long c = 0; c < 6; ++c) {
+    EXPECT_EQ(CellParams(spec, c), expected[static_cast<size_t>(c)]) << c;
+    const Scenario s = ScenarioFromJson(CellDocument(spec, c), "cell");
+    EXPECT_EQ(s.pv.sigma, expected[static_cast<size_t>(c)]["pv.sigma"].get<double>());
+    EXPECT_STREQ(ToString(s.algorithm),
+                 expected[static_cast<size_t>(c)]["algorithm"].get<std::string>().c_str());
+  }
+}
+
+TEST(SweepDrawsTest, DeterministicPerSeedAndTrialAndTheSameInEveryCell) {
+  const SweepSpec spec = Parse(kSmallSweep);
+  std::set<std::string> distinct;
+  for (uint64_t k = 0; k < 20; ++k) {
+    const std::vector<json> draws = DrawValues(spec, k);
+    EXPECT_EQ(draws, DrawValues(spec, k));  // a pure function of (seed, k)
+    distinct.insert(json(draws).dump());
+    for (long long c = 0; c < CellCount(spec); ++c) {
+      const TrialDocument doc = MakeTrialDocument(spec, c, k);
+      EXPECT_EQ(doc.draws["faults[0].start"], draws[0]);
+      EXPECT_EQ(doc.draws["faults[0].magnitude"], draws[1]);
+      EXPECT_EQ(doc.scenario["faults"][0]["start"], draws[0]);
+      EXPECT_EQ(doc.scenario["disturbance"]["current"]["speed"], draws[2]);
+      // The rest of the base stays as it was.
+      EXPECT_EQ(doc.scenario["faults"][0]["end"], 6);
+      EXPECT_EQ(doc.scenario["disturbance"]["gust"]["std"], 0.05);
+    }
+    EXPECT_GE(draws[0].get<int>(), 2);
+    EXPECT_LE(draws[0].get<int>(), 4);
+    EXPECT_GE(draws[1].get<double>(), 0.5);
+    EXPECT_LT(draws[1].get<double>(), 1.5);
+  }
+  EXPECT_GT(distinct.size(), 15u);  // the trials do differ
+
+  SweepSpec other_seed = spec;
+  other_seed.seed += 1;
+  EXPECT_NE(DrawValues(other_seed, 0), DrawValues(spec, 0));
+}
+
+TEST(SweepDrawsTest, UniformIntReachesBothBounds) {
+  const SweepSpec spec = Parse(R"({"scenario": "paper.json", "seed": 5, "trials": 1,
+      "random": {"horizon.np": {"uniform_int": [4, 6]}}})");
+  std::set<int> seen;
+  for (uint64_t k = 0; k < 200; ++k) seen.insert(DrawValues(spec, k)[0].get<int>());
+  EXPECT_EQ(seen, (std::set<int>{4, 5, 6}));
+}
+
+TEST(SweepDrawsTest, ChoiceEdgesDrawsOnlyLinksOfTheBaseTopology) {
+  // A topology other than the default, so that the draw must read the base.
+  const SweepSpec spec = Parse(R"({
+    "scenario": {"topology": {"edges": [[1,2],[1,3],[2,4],[3,4],[3,5],[4,6],[5,6]],
+                              "backups": {}},
+                 "faults": [{"type": "bias", "link": [1, 2], "start": 5, "end": 9,
+                             "magnitude": 1}]},
+    "seed": 9, "trials": 1,
+    "random": {"faults[0].link": {"choice": "edges"}}})");
+  ValidateSweep(spec);
+  const std::set<std::string> edges = {"[1,2]", "[1,3]", "[2,4]", "[3,4]",
+                                       "[3,5]", "[4,6]", "[5,6]"};
+  std::set<std::string> seen;
+  for (uint64_t k = 0; k < 300; ++k) {
+    const std::string link = DrawValues(spec, k)[0].dump();
+    EXPECT_TRUE(edges.count(link)) << link;
+    seen.insert(link);
+  }
+  EXPECT_EQ(seen, edges);  // and every edge comes up
+}
+
+TEST(SweepDrawsTest, GridCanSwitchAFaultOffWithoutChangingTheDraws) {
+  const SweepSpec spec = Parse(R"({
+    "scenario": "paper.json", "seed": 3, "trials": 1,
+    "grid": {"faults": [[], [{"type": "bias", "link": [2, 4], "start": 17, "end": 30,
+                              "magnitude": 1.0}]]},
+    "random": {"faults[0].start": {"uniform_int": [10, 20]},
+               "disturbance.current.speed": {"uniform": [0, 0.2]}}})");
+  ValidateSweep(spec);
+  const TrialDocument off = MakeTrialDocument(spec, 0, 4);
+  const TrialDocument on = MakeTrialDocument(spec, 1, 4);
+  EXPECT_EQ(off.scenario["faults"], json::array());
+  EXPECT_EQ(off.not_applied, std::vector<std::string>{"faults[0].start"});
+  EXPECT_EQ(on.scenario["faults"][0]["start"], on.draws["faults[0].start"]);
+  EXPECT_EQ(off.draws, on.draws);
+  EXPECT_EQ(off.scenario["disturbance"], on.scenario["disturbance"]);
+}
+
+TEST(SweepRunTest, SummaryIndependentOfThreadsAndOrder) {
+  const SweepSpec spec = Parse(kSmallSweep);
+  ValidateSweep(spec);
+  SweepRunOptions one, two, reversed;
+  one.threads = 1;
+  two.threads = 2;
+  reversed.threads = 2;
+  for (long long i = TotalTrials(spec); i-- > 0;) reversed.only.push_back(i);
+
+  const SweepResult r1 = RunSweep(spec, one);
+  const SweepResult r2 = RunSweep(spec, two);
+  const SweepResult rr = RunSweep(spec, reversed);
+  EXPECT_EQ(r2.threads, 2);
+  for (const SweepResult* r : {&r1, &r2, &rr}) {
+    for (const SweepTrialRecord& t : r->trials) {
+      EXPECT_EQ(t.status, TrialStatus::kCompleted) << t.error;
+    }
+  }
+  const json s1 = SweepSummaryJson(spec, r1);
+  EXPECT_EQ(Deterministic(s1).dump(), Deterministic(SweepSummaryJson(spec, r2)).dump());
+  EXPECT_EQ(Deterministic(s1).dump(), Deterministic(SweepSummaryJson(spec, rr)).dump());
+  EXPECT_EQ(TrialMetrics(r1), TrialMetrics(rr));
+
+  // A subset, in a scrambled order, gives the same trials as the full run.
+  SweepRunOptions subset;
+  subset.threads = 2;
+  subset.only = {10, 1, 7, 4};
+  const SweepResult rs = RunSweep(spec, subset);
+  EXPECT_EQ(rs.trials_run, 4);
+  const std::vector<json> full = TrialMetrics(r1), part = TrialMetrics(rs);
+  for (long long i : subset.only)
+    EXPECT_EQ(part[static_cast<size_t>(i)], full[static_cast<size_t>(i)]);
+  EXPECT_EQ(rs.trials[0].status, TrialStatus::kNotRun);
+
+  // The summary's shape (SPEC §13).
+  EXPECT_EQ(s1["schema"], "usvdmpc.summary/1");
+  for (const char* key :
+       {"version", "git_commit", "compiler", "build_type", "ceres_version", "eigen_version",
+        "threads", "trials", "wall_seconds", "trials_per_second", "seed"}) {
+    EXPECT_TRUE(s1["meta"].contains(key)) << key;
+  }
+  EXPECT_EQ(s1["meta"]["trials"], 12);
+  EXPECT_EQ(s1["meta"]["seed"], 2024);
+  ASSERT_EQ(s1["cells"].size(), 4u);
+  const json& pv = s1["cells"][0];
+  EXPECT_EQ(pv["params"], json({{"pv.sigma", 0.3}, {"algorithm", "dmpc_pv"}}));
+  EXPECT_EQ(pv["trials"], 3);
+  EXPECT_EQ(pv["detection"]["faults"], 3);
+  EXPECT_TRUE(pv["detection"]["rate"].is_number());
+  EXPECT_EQ(pv["detection"]["ci95"].size(), 2u);
+  EXPECT_EQ(pv["solve_time_us"]["upper"]["count"], 3 * 8 * 6);  // trials × steps × vessels
+  const json& decentralized = s1["cells"][1];
+  EXPECT_TRUE(decentralized["detection"]["rate"].is_null());
+  EXPECT_TRUE(decentralized["detection"]["false_alarm_rate"].is_null());
+  EXPECT_EQ(decentralized["detection"]["faults"], 3);
+  // ROC: σ is a grid key; one curve per algorithm, points in σ order.
+  ASSERT_EQ(s1["roc"].size(), 2u);
+  EXPECT_EQ(s1["roc"][0]["params"], json({{"algorithm", "dmpc_pv"}}));
+  EXPECT_EQ(s1["roc"][0]["points"][0]["sigma"], 0.3);
+  EXPECT_EQ(s1["roc"][0]["points"][1]["sigma"], 0.8);
+  EXPECT_EQ(s1["roc"][0]["points"][1]["cell"], 2);
+}
+
+TEST(SweepRunTest, JointlyInvalidDrawsAreCountedNotFatal) {
+  // Bounds and midpoints are each valid (start 3 with end 5..8, end 6 with
+  // start 2..5), but start = 5 with end = 5 is not: such trials are invalid.
+  const SweepSpec spec = Parse(R"({
+    "scenario": {"steps": 4, "faults": [{"type": "bias", "link": [2, 4], "start": 2, "end": 3,
+                                         "magnitude": 1}]},
+    "seed": 11, "trials": 40,
+    "random": {"faults[0].start": {"uniform_int": [2, 5]},
+               "faults[0].end": {"uniform_int": [5, 8]}}})");
+  ValidateSweep(spec);
+  long long expected_invalid = 0;
+  for (uint64_t k = 0; k < 40; ++k) {
+    const std::vector<json> d = DrawValues(spec, k);
+    expected_invalid += d[1].get<int>() <= d[0].get<int>() ? 1 : 0;
+  }
+  ASSERT_GT(expected_invalid, 0);  // the seed was chosen so that some are
+  SweepRunOptions options;
+  options.threads = 2;
+  const SweepResult result = RunSweep(spec, options);
+  const json summary = SweepSummaryJson(spec, result);
+  EXPECT_EQ(summary["cells"][0]["invalid_trials"], expected_invalid);
+  EXPECT_EQ(summary["cells"][0]["trials"], 40 - expected_invalid);  // the rates' denominator
+  EXPECT_EQ(summary["cells"][0]["failed_trials"], 0);
+  EXPECT_TRUE(HasSubstr(summary["cells"][0]["errors"][0]["message"], "faults[0].end"));
+}
+
+class SweepFilesTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::path(::testing::TempDir()) /
+           ("usvdmpc_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string Write(const std::string& name, const std::string& text) const {
+    const fs::path path = dir_ / name;
+    std::ofstream(path) << text;
+    return path.string();
+  }
+  // Runs the CLI; returns its exit status.
+  int Cli(const std::string& arguments) const {
+    const std::string command =
+        std::string(USVDMPC_CLI) + " " + arguments + " > " + (dir_ / "cli.log").string() + " 2>&1";
+    const int status = std::system(command.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(SweepFilesTest, TrialsLinesReplayExactly) {
+  const std::string sweep = Write("small.json", kSmallSweep);
+  const SweepSpec spec = LoadSweep(sweep);
+  SweepRunOptions options;
+  options.threads = 2;
+  const SweepResult result = RunSweep(spec, options);
+  const std::string lines = (dir_ / "trials.jsonl").string();
+  WriteTrialsJsonl(lines, spec, result);
+
+  std::ifstream in(lines);
+  std::vector<json> records;
+  for (std::string text; std::getline(in, text);) records.push_back(json::parse(text));
+  ASSERT_EQ(records.size(), 12u);
+  // Paired comparisons: trial k carries the same draws in every cell.
+  for (const json& r : records) {
+    EXPECT_EQ(r["draws"], records[r["trial"].get<size_t>()]["draws"]);
+    EXPECT_EQ(r["sweep"], fs::absolute(sweep).lexically_normal().string());
+  }
+  EXPECT_EQ(records[5]["cell"], 1);
+  EXPECT_EQ(records[5]["trial"], 2);
+
+  for (long long line : {1, 6, 12}) {
+    const ReplayTrial replay = LoadReplay(lines, line);
+    TrialWorkspace workspace;
+    const TrialResult again = RunTrial(replay.scenario, replay.options, &workspace);
+    EXPECT_EQ(TrialMetricsJson(again.metrics), records[static_cast<size_t>(line - 1)]["metrics"])
+        << "line " << line;
+  }
+  EXPECT_THROW(LoadReplay(lines, 13), InputError);
+
+  // And through the command line.
+  const std::string out = (dir_ / "replay.json").string();
+  ASSERT_EQ(Cli("run --replay " + lines + ":6 --out " + out + " --quiet"), 0);
+  EXPECT_EQ(ReadJsonFile(out)["metrics"], records[5]["metrics"]);
+}
+
+TEST_F(SweepFilesTest, CliRejectsABadSweepBeforeAnyTrialRuns) {
+  // A million trials per cell: running even a fraction of them would take
+  // hours, so a prompt exit 2 with no output shows nothing ran.
+  const std::string bad =
+      Write("bad.json", std::string(R"({"scenario": ")") + USVDMPC_SOURCE_DIR +
+                            R"(/experiments/paper.json", "seed": 1, "trials": 1000000,
+                "grid": {"pv.sigma": [0.5], "horizon.npp": [5]}})");
+  const std::string out = (dir_ / "summary.json").string();
+  EXPECT_EQ(Cli("sweep " + bad + " --out " + out + " --trials-out " + out + "l --no-progress"), 2);
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(out + "l"));
+  std::ifstream log(dir_ / "cli.log");
+  const std::string text{std::istreambuf_iterator<char>(log), std::istreambuf_iterator<char>()};
+  EXPECT_TRUE(HasSubstr(text, "bad.json: grid[\"horizon.npp\"]"));
+
+  EXPECT_EQ(Cli("validate " + bad), 2);
+  EXPECT_EQ(Cli("validate " + std::string(USVDMPC_SOURCE_DIR "/experiments/sigma_sweep.json")), 0);
+}
+
+TEST_F(SweepFilesTest, CliSweepWritesSummaryAndTrials) {
+  const std::string sweep = Write("small.json", kSmallSweep);
+  const std::string out = (dir_ / "summary.json").string();
+  const std::string lines = (dir_ / "trials.jsonl").string();
+  ASSERT_EQ(Cli("sweep " + sweep + " --out " + out + " --trials-out " + lines +
+                " --threads 2 --trials 2 --no-progress"),
+            0);
+  const json summary = ReadJsonFile(out);
+  EXPECT_EQ(summary["meta"]["trials"], 8);
+  EXPECT_EQ(summary["sweep"]["trials"], 2);
+  EXPECT_EQ(summary["cells"][0]["trials"], 2);
+  std::ifstream in(lines);
+  EXPECT_EQ(std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n'),
+            8);
+}
+
+}  // namespace
+}  // namespace usvdmpc
