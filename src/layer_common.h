@@ -1,10 +1,14 @@
 // Internal helpers shared by the two Ceres layer problems.
 #pragma once
 
-#include <chrono>
-#include <utility>
-
 #include <ceres/ceres.h>
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <utility>
+#include <vector>
 
 #include "usvdmpc/geometry.h"
 #include "usvdmpc/upper_layer.h"
@@ -38,33 +42,73 @@ auto DispatchControlHorizon(int nc, F&& f) {
   }
 }
 
-// Solver settings shared by both layers (SPEC §7: run to convergence).
-inline ceres::Solver::Options LayerSolverOptions(double function_tolerance, int max_iterations) {
-  ceres::Solver::Options o;
-  o.minimizer_type = ceres::TRUST_REGION;
-  o.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  o.linear_solver_type = ceres::DENSE_QR;
-  o.function_tolerance = function_tolerance;
-  o.max_num_iterations = max_iterations;
-  o.num_threads = 1;
-  o.logging_type = ceres::SILENT;
-  o.minimizer_progress_to_stdout = false;
-  return o;
-}
+// Solver settings shared by both layers (SPEC §7: run to Ceres'
+// convergence, function tolerance and iteration cap as given).
+ceres::Solver::Options LayerSolverOptions(double function_tolerance, int max_iterations);
 
-inline SolveStatus StatusOf(const ceres::Solver::Summary& s) {
-  switch (s.termination_type) {
-    case ceres::CONVERGENCE:
-      return SolveStatus::kConverged;
-    case ceres::NO_CONVERGENCE:
-      return SolveStatus::kNoConvergence;
-    default:
-      return SolveStatus::kFailure;
-  }
-}
+SolveStatus StatusOf(ceres::TerminationType termination);
 
 inline double MicrosecondsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
 }
+
+// A Ceres problem with one parameter block x (n values) in a box
+// lo <= x <= hi and one residual block, built once and solved many times
+// with an outer active set.
+//
+// Why the active set: Ceres handles bounds by projecting each
+// Levenberg-Marquardt step onto the box and judging the projected step
+// against the decrease the unprojected step predicted. A coordinate held at a
+// bound by a strong outward pull (the paper vessel's rudder: tau_eq,r is
+// ~10^2 outside |tau_r| <= 1 whenever the command turns) dominates that
+// prediction, so steps are rejected or accepted tiny and the solve ends on
+// the function tolerance short of the optimum (bench/README.md). Holding
+// such coordinates constant (a SubsetManifold) takes them out of the step;
+// the first-order test at the result checks the guess:
+//   A(x) = { i : x_i = lo_i and g_i > 0, or x_i = hi_i and g_i < 0 },
+//   g = J(x)^T r(x).
+// Pass k solves with A_k held (bounds kept on the rest); A_0 = A(warm
+// start); the passes stop when A(x_k) = A_k, i.e. no held coordinate wants
+// to move inward and none of the free ones is pinned outward.
+class BoxedProblem {
+ public:
+  struct Result {
+    ceres::TerminationType termination = ceres::FAILURE;
+    int iterations = 0;  // Ceres steps (successful + unsuccessful), all passes
+    int passes = 0;      // Ceres solves run
+    double cost = 0.0;   // sum r^2 at x (no factor 1/2)
+  };
+
+  // Takes ownership of `cost`, which has one parameter block of n values.
+  BoxedProblem(ceres::CostFunction* cost,
+               const std::vector<double>& lo,
+               const std::vector<double>& hi);
+  BoxedProblem(const BoxedProblem&) = delete;
+  BoxedProblem& operator=(const BoxedProblem&) = delete;
+
+  // The parameter vector: the caller writes the warm start, reads the result.
+  double* x() { return x_.data(); }
+
+  // Clamps x into the box and solves. Fills *result.
+  void Solve(const ceres::Solver::Options& options, Result* result);
+
+ private:
+  // r, J and g = J^T r at x_; false if the evaluation fails or is not finite.
+  bool Linearize();
+  // Bit i set for each coordinate of A(x_) (uses g_).
+  uint64_t ActiveMask() const;
+  bool AnyAtBound() const;
+  void HoldConstant(uint64_t mask);
+
+  int n_ = 0;
+  int m_ = 0;
+  std::vector<double> x_, lo_, hi_;
+  std::vector<double> r_, jacobian_, g_;  // jacobian_ row-major m x n
+  ceres::CostFunction* cost_ = nullptr;   // owned by problem_
+  std::unique_ptr<ceres::Problem> problem_;
+  std::map<uint64_t, std::unique_ptr<ceres::Manifold>> manifolds_;
+  uint64_t held_ = 0;  // mask currently held constant in problem_
+  ceres::Solver::Summary summary_;
+};
 
 }  // namespace usvdmpc::internal

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "layer_common.h"
 
@@ -13,12 +14,154 @@ int LowerResidualCount(int np) { return 5 * np; }
 
 namespace {
 
+// The vessel's velocity dynamics (vessel.h) flattened into monomials of
+// nu = (u, v, r), for the prediction inside the autodiff functor:
+//
+//   nu_dot = M^-1 (B tau + tau_d - n(nu))
+//          = sum_t W(:,t) m_t(nu) + G tau + c,    G = M^-1 B, c = M^-1 tau_d,
+//   m(nu)  = (u, v, r, v r, r^2, |u| u, u^3, u r, |v| v, u v, |r| r),
+//
+// with W = -M^-1 N and N the coefficients of n(nu) = C(nu) nu + D(nu) nu
+// (CoriolisAndDamping, with a1 = m - Y_vdot, a2 = m x_g - Y_rdot,
+// a3 = m - X_udot):
+//   n_u = -X_u u - a1 v r - a2 r^2 - X_uu |u| u - X_uuu u^3
+//   n_v = -Y_v v - Y_r r + a3 u r - Y_vv |v| v
+//   n_r = -N_v v - N_r r + a2 u r + (a1 - a3) u v - N_rr |r| r
+// Only nonzero weights are kept, and G tau + c is formed once per RK4 step
+// (tau is held over it). The paper vessel keeps two monomials (v r, u r) and
+// three input weights: a derivative of Jets costs 2 products and 5 axpys
+// instead of the ~60 Jet operations of the general form. The same sums in
+// another order: equal to VelocityDerivative up to rounding.
+struct FlatDynamics {
+  static constexpr int kMonomials = 11;
+  struct Term {
+    int row;
+    int monomial;
+    double weight;
+  };
+  std::vector<int> monomials;  // the monomials some term uses, ascending
+  std::vector<Term> terms;
+  struct InputTerm {
+    int row;
+    int input;
+    double weight;
+  };
+  std::vector<InputTerm> input_terms;  // nonzero entries of G
+  Eigen::Matrix3d M_inv = Eigen::Matrix3d::Zero();
+
+  explicit FlatDynamics(const VesselModel& v) : M_inv(v.M_inv) {
+    const double a1 = v.m - v.Y_vdot, a2 = v.m * v.x_g - v.Y_rdot, a3 = v.m - v.X_udot;
+    Eigen::Matrix<double, 3, kMonomials> N = Eigen::Matrix<double, 3, kMonomials>::Zero();
+    N(0, 0) = -v.X_u;
+    N(0, 3) = -a1;
+    N(0, 4) = -a2;
+    N(0, 5) = -v.X_uu;
+    N(0, 6) = -v.X_uuu;
+    N(1, 1) = -v.Y_v;
+    N(1, 2) = -v.Y_r;
+    N(1, 7) = a3;
+    N(1, 8) = -v.Y_vv;
+    N(2, 1) = -v.N_v;
+    N(2, 2) = -v.N_r;
+    N(2, 7) = a2;
+    N(2, 9) = a1 - a3;
+    N(2, 10) = -v.N_rr;
+    const Eigen::Matrix<double, 3, kMonomials> W = -v.M_inv * N;
+    for (int t = 0; t < kMonomials; ++t) {
+      bool used = false;
+      for (int i = 0; i < 3; ++i) {
+        if (W(i, t) != 0.0) {
+          terms.push_back({i, t, W(i, t)});
+          used = true;
+        }
+      }
+      if (used) monomials.push_back(t);
+    }
+    const Eigen::Matrix<double, 3, 2> G = v.M_inv * v.B;
+    for (int i = 0; i < 3; ++i) {
+      for (int a = 0; a < 2; ++a) {
+        if (G(i, a) != 0.0) input_terms.push_back({i, a, G(i, a)});
+      }
+    }
+  }
+
+  // G tau + c: the part of nu_dot that is constant over an RK4 step.
+  template <typename T>
+  void InputPart(const T* tau, const Eigen::Vector3d& c, T* out) const {
+    for (int i = 0; i < 3; ++i) out[i] = T(c[i]);
+    for (const InputTerm& it : input_terms) out[it.row] += it.weight * tau[it.input];
+  }
+
+  // nu_dot = sum_t W(:,t) m_t(nu) + input_part.
+  template <typename T>
+  void Derivative(const T* nu, const T* input_part, T* out) const {
+    using std::abs;
+    const T &u = nu[0], &v = nu[1], &r = nu[2];
+    T m[kMonomials];
+    for (int t : monomials) {
+      switch (t) {
+        case 0:
+          m[t] = u;
+          break;
+        case 1:
+          m[t] = v;
+          break;
+        case 2:
+          m[t] = r;
+          break;
+        case 3:
+          m[t] = v * r;
+          break;
+        case 4:
+          m[t] = r * r;
+          break;
+        case 5:
+          m[t] = abs(u) * u;
+          break;
+        case 6:
+          m[t] = u * u * u;
+          break;
+        case 7:
+          m[t] = u * r;
+          break;
+        case 8:
+          m[t] = abs(v) * v;
+          break;
+        case 9:
+          m[t] = u * v;
+          break;
+        default:
+          m[t] = abs(r) * r;
+          break;
+      }
+    }
+    for (int i = 0; i < 3; ++i) out[i] = input_part[i];
+    for (const Term& term : terms) out[term.row] += term.weight * m[term.monomial];
+  }
+
+  // One classic RK4 step of length h with tau held.
+  template <typename T>
+  void Rk4Step(const T* tau, const Eigen::Vector3d& c, double h, T* nu) const {
+    T b[3], k1[3], k2[3], k3[3], k4[3], y[3];
+    InputPart(tau, c, b);
+    Derivative(nu, b, k1);
+    for (int i = 0; i < 3; ++i) y[i] = nu[i] + (0.5 * h) * k1[i];
+    Derivative(y, b, k2);
+    for (int i = 0; i < 3; ++i) y[i] = nu[i] + (0.5 * h) * k2[i];
+    Derivative(y, b, k3);
+    for (int i = 0; i < 3; ++i) y[i] = nu[i] + h * k3[i];
+    Derivative(y, b, k4);
+    for (int i = 0; i < 3; ++i) nu[i] += (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+  }
+};
+
 struct LowerData {
-  const VesselModel* model = nullptr;
   const LowerLayerOptions* options = nullptr;
   const LowerLayerProblem* problem = nullptr;
+  const FlatDynamics* dynamics = nullptr;
   Eigen::Vector3d sqrt_Q;
   Eigen::Vector2d sqrt_R;
+  Eigen::Vector3d c;  // M^-1 tau_d of the current problem
   double substep_s = 0.0;
 };
 
@@ -33,14 +176,13 @@ struct LowerResidual {
   bool operator()(const T* tau, T* residual) const {
     const LowerLayerOptions& o = *data->options;
     const LowerLayerProblem& p = *data->problem;
-    Eigen::Matrix<T, 3, 1> nu = p.nu0.cast<T>();
+    T nu[3] = {T(p.nu0[0]), T(p.nu0[1]), T(p.nu0[2])};
     T* r = residual;
     for (int k = 0; k < o.np; ++k) {
       const T* tk = tau + 2 * std::min(k, NC - 1);
-      const Eigen::Matrix<T, 2, 1> tau_k(tk[0], tk[1]);
       for (int a = 0; a < 2; ++a) *r++ = data->sqrt_R[a] * (tk[a] - p.tau_eq[a]);
       for (int q = 0; q < o.prediction_substeps; ++q) {
-        nu = Rk4VelocityStep<T>(*data->model, nu, tau_k, p.tau_d, data->substep_s);
+        data->dynamics->Rk4Step(tk, data->c, data->substep_s, nu);
       }
       for (int a = 0; a < 3; ++a) *r++ = data->sqrt_Q[a] * (nu[a] - p.nu_ref[k + 1][a]);
     }
@@ -90,17 +232,18 @@ double LowerCost(const VesselModel& model,
 }
 
 struct LowerLayerSolver::Impl {
+  explicit Impl(const VesselModel& model) : dynamics(model) {}
+  FlatDynamics dynamics;
   LowerData data;
-  std::unique_ptr<ceres::Problem> problem;
-  std::vector<double> params;
+  std::unique_ptr<internal::BoxedProblem> problem;
   ceres::Solver::Options solver_options;
-  ceres::Solver::Summary summary;
+  internal::BoxedProblem::Result result;
 };
 
 LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOptions& options)
-    : model_(model), options_(options), impl_(std::make_unique<Impl>()) {
+    : model_(model), options_(options), impl_(std::make_unique<Impl>(model_)) {
   Impl& im = *impl_;
-  im.data.model = &model_;
+  im.data.dynamics = &im.dynamics;
   im.data.options = &options_;
   im.data.sqrt_Q = options_.Q.cwiseSqrt();
   im.data.sqrt_R = options_.R.cwiseSqrt();
@@ -108,21 +251,20 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
   im.solver_options =
       internal::LayerSolverOptions(options_.function_tolerance, options_.max_iterations);
   // The structure never changes: one problem for the life of the workspace.
-  im.problem = std::make_unique<ceres::Problem>();
   const int residuals = LowerResidualCount(options_.np);
   ceres::CostFunction* cost = internal::DispatchControlHorizon(options_.nc, [&]<int NC>() {
     return static_cast<ceres::CostFunction*>(
         new ceres::AutoDiffCostFunction<LowerResidual<NC>, ceres::DYNAMIC, 2 * NC>(
             new LowerResidual<NC>{&im.data}, residuals));
   });
-  im.params.assign(2 * options_.nc, 0.0);
-  im.problem->AddResidualBlock(cost, nullptr, im.params.data());
+  std::vector<double> lo, hi;
   for (int k = 0; k < options_.nc; ++k) {
     for (int a = 0; a < 2; ++a) {
-      im.problem->SetParameterLowerBound(im.params.data(), 2 * k + a, options_.input_min[a]);
-      im.problem->SetParameterUpperBound(im.params.data(), 2 * k + a, options_.input_max[a]);
+      lo.push_back(options_.input_min[a]);
+      hi.push_back(options_.input_max[a]);
     }
   }
+  im.problem = std::make_unique<internal::BoxedProblem>(cost, lo, hi);
 }
 
 LowerLayerSolver::~LowerLayerSolver() = default;
@@ -131,21 +273,21 @@ void LowerLayerSolver::Solve(const LowerLayerProblem& problem, LowerLayerSolutio
   const auto t0 = std::chrono::steady_clock::now();
   Impl& im = *impl_;
   im.data.problem = &problem;
+  im.data.c = model_.M_inv * problem.tau_d;
   const int nc = options_.nc;
+  double* x = im.problem->x();
   for (int k = 0; k < nc; ++k) {
-    const Eigen::Vector2d w =
-        problem.warm_start[k].cwiseMax(options_.input_min).cwiseMin(options_.input_max);
-    im.params[2 * k] = w[0];
-    im.params[2 * k + 1] = w[1];
+    x[2 * k] = problem.warm_start[k][0];
+    x[2 * k + 1] = problem.warm_start[k][1];
   }
-  ceres::Solve(im.solver_options, im.problem.get(), &im.summary);
+  im.problem->Solve(im.solver_options, &im.result);
 
-  solution->status = internal::StatusOf(im.summary);
-  solution->iterations = im.summary.num_successful_steps + im.summary.num_unsuccessful_steps;
+  solution->status = internal::StatusOf(im.result.termination);
+  solution->iterations = im.result.iterations;
   solution->inputs.resize(nc);
   bool finite = true;
   for (int k = 0; k < nc; ++k) {
-    solution->inputs[k] = Eigen::Vector2d(im.params[2 * k], im.params[2 * k + 1]);
+    solution->inputs[k] = Eigen::Vector2d(x[2 * k], x[2 * k + 1]);
     finite = finite && solution->inputs[k].allFinite();
   }
   if (!finite) solution->status = SolveStatus::kFailure;
@@ -157,7 +299,9 @@ void LowerLayerSolver::Solve(const LowerLayerProblem& problem, LowerLayerSolutio
   }
   LowerRollout(model_, options_, problem.nu0, problem.tau_d, solution->inputs,
                &solution->trajectory);
-  solution->cost = 2.0 * im.summary.final_cost;
+  solution->cost = solution->status == SolveStatus::kFailure
+                       ? LowerCost(model_, options_, problem, solution->inputs)
+                       : im.result.cost;
   solution->solve_us = internal::MicrosecondsSince(t0);
 }
 

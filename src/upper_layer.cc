@@ -135,15 +135,14 @@ double UpperCost(const UpperLayerOptions& o,
 struct UpperStructure {
   bool use_assumed = false;
   int num_neighbours = 0;
-  std::unique_ptr<ceres::Problem> problem;
-  std::vector<double> params;
+  std::unique_ptr<internal::BoxedProblem> problem;
 };
 
 struct UpperLayerSolver::Impl {
   UpperData data;
   std::vector<UpperStructure> structures;
   ceres::Solver::Options solver_options;
-  ceres::Solver::Summary summary;
+  internal::BoxedProblem::Result result;
 
   UpperStructure& Get(const UpperLayerOptions& o, bool assumed, int neighbours) {
     for (UpperStructure& st : structures) {
@@ -152,21 +151,20 @@ struct UpperLayerSolver::Impl {
     UpperStructure& st = structures.emplace_back();
     st.use_assumed = assumed;
     st.num_neighbours = neighbours;
-    st.problem = std::make_unique<ceres::Problem>();
     const int residuals = UpperResidualCount(o.np, assumed, neighbours);
     ceres::CostFunction* cost = internal::DispatchControlHorizon(o.nc, [&]<int NC>() {
       return static_cast<ceres::CostFunction*>(
           new ceres::AutoDiffCostFunction<UpperResidual<NC>, ceres::DYNAMIC, 3 * NC>(
               new UpperResidual<NC>{&data}, residuals));
     });
-    st.params.assign(3 * o.nc, 0.0);
-    st.problem->AddResidualBlock(cost, nullptr, st.params.data());
+    std::vector<double> lo, hi;
     for (int k = 0; k < o.nc; ++k) {
       for (int a = 0; a < 3; ++a) {
-        st.problem->SetParameterLowerBound(st.params.data(), 3 * k + a, o.input_min[a]);
-        st.problem->SetParameterUpperBound(st.params.data(), 3 * k + a, o.input_max[a]);
+        lo.push_back(o.input_min[a]);
+        hi.push_back(o.input_max[a]);
       }
     }
+    st.problem = std::make_unique<internal::BoxedProblem>(cost, lo, hi);
     return st;
   }
 };
@@ -186,28 +184,28 @@ UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
 UpperLayerSolver::~UpperLayerSolver() = default;
 
 void UpperLayerSolver::Solve(const UpperLayerProblem& problem, UpperLayerSolution* solution) {
-  const auto t0 = std::chrono::steady_clock::now();
   Impl& im = *impl_;
+  // Building a structure's problem is a one-off set-up of the workspace, like
+  // the constructor, and stays outside solve_us.
   UpperStructure& st =
       im.Get(options_, problem.use_assumed, static_cast<int>(problem.neighbours.size()));
+  const auto t0 = std::chrono::steady_clock::now();
   im.data.problem = &problem;
   const int nc = options_.nc;
+  double* x = st.problem->x();
+  // BoxedProblem clamps the warm start into the box (Ceres rejects an
+  // infeasible initial point).
   for (int k = 0; k < nc; ++k) {
-    // The warm start is projected into the box: Ceres rejects an infeasible
-    // initial point.
-    const Eigen::Vector3d w =
-        problem.warm_start[k].cwiseMax(options_.input_min).cwiseMin(options_.input_max);
-    for (int a = 0; a < 3; ++a) st.params[3 * k + a] = w[a];
+    for (int a = 0; a < 3; ++a) x[3 * k + a] = problem.warm_start[k][a];
   }
-  ceres::Solve(im.solver_options, st.problem.get(), &im.summary);
+  st.problem->Solve(im.solver_options, &im.result);
 
-  solution->status = internal::StatusOf(im.summary);
-  solution->iterations = im.summary.num_successful_steps + im.summary.num_unsuccessful_steps;
+  solution->status = internal::StatusOf(im.result.termination);
+  solution->iterations = im.result.iterations;
   solution->inputs.resize(nc);
   bool finite = true;
   for (int k = 0; k < nc; ++k) {
-    solution->inputs[k] = Eigen::Vector3d(st.params[3 * k], st.params[3 * k + 1],
-                                          st.params[3 * k + 2]);
+    solution->inputs[k] = Eigen::Vector3d(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
     finite = finite && solution->inputs[k].allFinite();
   }
   if (!finite) solution->status = SolveStatus::kFailure;
@@ -219,7 +217,9 @@ void UpperLayerSolver::Solve(const UpperLayerProblem& problem, UpperLayerSolutio
     }
   }
   UpperRollout(options_, problem.z0, problem.d_hat, solution->inputs, &solution->trajectory);
-  solution->cost = 2.0 * im.summary.final_cost;  // Ceres reports 1/2 sum r^2
+  solution->cost = solution->status == SolveStatus::kFailure
+                       ? UpperCost(options_, problem, solution->inputs)
+                       : im.result.cost;
   Eigen::Vector3d terminal = solution->trajectory[options_.np] - problem.z_des[options_.np];
   terminal.z() = WrapAngle(terminal.z());
   solution->terminal_residual = im.data.sqrt_terminal.cwiseProduct(terminal).norm();

@@ -1,0 +1,176 @@
+#include "layer_common.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace usvdmpc::internal {
+
+namespace {
+
+// Passes of the outer active set. A pass only pins coordinates that Ceres'
+// projection left on a bound or releases held ones; on the recorded paper
+// problems one pass settles nearly every solve, and the start-up transients
+// at N_p = 20 (saturated inputs over a 40 s prediction) took up to four.
+constexpr int kMaxActiveSetPasses = 6;
+
+}  // namespace
+
+ceres::Solver::Options LayerSolverOptions(double function_tolerance, int max_iterations) {
+  // Each choice below was measured on the recorded paper problems
+  // (bench/README.md has the before/after figures).
+  ceres::Solver::Options o;
+  o.minimizer_type = ceres::TRUST_REGION;
+  // Levenberg-Marquardt; Powell's dogleg was measured too: 8% fewer
+  // instructions on the upper layer at N_p = 5 but 4% more iterations on the
+  // lower, and on tightly bounded upper problems it stopped 2e-6 (relative)
+  // above the reference optimum (tests/layer_optimum_test.cc).
+  o.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  // The normal equations of a 3 N_c (upper) or 2 N_c (lower) column
+  // Jacobian are tiny and well conditioned after Jacobi scaling; forming
+  // J^T J and a Cholesky factor costs less than a QR of the tall J.
+  o.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  o.dense_linear_algebra_library_type = ceres::EIGEN;
+  // Ceres runs a projected Armijo line search after every step of a
+  // bounded problem; with the default cubic interpolation each trial point
+  // costs a full autodiff Jacobian, and with a coordinate pinned outside the
+  // box the search fails its 20 trials and keeps the step anyway (measured:
+  // 101 line-search Jacobians in an 8-iteration lower solve). With the
+  // active set of BoxedProblem nothing binding is left for it to do, so it
+  // is cut to its single, cost-only trial at step 1.
+  o.line_search_interpolation_type = ceres::QUADRATIC;
+  o.max_num_line_search_step_size_iterations = 1;
+  o.function_tolerance = function_tolerance;
+  o.max_num_iterations = max_iterations;
+  o.num_threads = 1;
+  o.logging_type = ceres::SILENT;
+  o.minimizer_progress_to_stdout = false;
+  return o;
+}
+
+SolveStatus StatusOf(ceres::TerminationType termination) {
+  switch (termination) {
+    case ceres::CONVERGENCE:
+      return SolveStatus::kConverged;
+    case ceres::NO_CONVERGENCE:
+      return SolveStatus::kNoConvergence;
+    default:
+      return SolveStatus::kFailure;
+  }
+}
+
+BoxedProblem::BoxedProblem(ceres::CostFunction* cost,
+                           const std::vector<double>& lo,
+                           const std::vector<double>& hi)
+    : n_(static_cast<int>(lo.size())),
+      m_(cost->num_residuals()),
+      x_(lo.size(), 0.0),
+      lo_(lo),
+      hi_(hi),
+      r_(static_cast<size_t>(m_)),
+      jacobian_(static_cast<size_t>(m_) * lo.size()),
+      g_(lo.size()),
+      cost_(cost) {
+  if (n_ > 64 || cost->parameter_block_sizes().size() != 1 ||
+      cost->parameter_block_sizes()[0] != n_ || hi.size() != lo.size()) {
+    throw std::invalid_argument("BoxedProblem: one parameter block of at most 64 values");
+  }
+  ceres::Problem::Options po;
+  // The held-coordinate manifolds are cached here and swapped per solve.
+  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_ = std::make_unique<ceres::Problem>(po);
+  problem_->AddResidualBlock(cost, nullptr, x_.data());
+  for (int i = 0; i < n_; ++i) {
+    problem_->SetParameterLowerBound(x_.data(), i, lo_[i]);
+    problem_->SetParameterUpperBound(x_.data(), i, hi_[i]);
+  }
+}
+
+bool BoxedProblem::Linearize() {
+  const double* parameters[] = {x_.data()};
+  double* jacobians[] = {jacobian_.data()};
+  if (!cost_->Evaluate(parameters, r_.data(), jacobians)) return false;
+  for (int j = 0; j < n_; ++j) g_[j] = 0.0;
+  for (int i = 0; i < m_; ++i) {
+    const double* row = &jacobian_[static_cast<size_t>(i) * n_];
+    for (int j = 0; j < n_; ++j) g_[j] += row[j] * r_[i];
+  }
+  for (int j = 0; j < n_; ++j) {
+    if (!std::isfinite(g_[j])) return false;
+  }
+  return true;
+}
+
+uint64_t BoxedProblem::ActiveMask() const {
+  uint64_t mask = 0;
+  for (int i = 0; i < n_; ++i) {
+    if ((x_[i] <= lo_[i] && g_[i] > 0.0) || (x_[i] >= hi_[i] && g_[i] < 0.0)) {
+      mask |= uint64_t{1} << i;
+    }
+  }
+  return mask;
+}
+
+void BoxedProblem::HoldConstant(uint64_t mask) {
+  if (mask == held_) return;
+  ceres::Manifold* manifold = nullptr;
+  if (mask != 0) {
+    std::unique_ptr<ceres::Manifold>& slot = manifolds_[mask];
+    if (!slot) {
+      std::vector<int> held;
+      for (int i = 0; i < n_; ++i) {
+        if (mask >> i & 1) held.push_back(i);
+      }
+      slot = std::make_unique<ceres::SubsetManifold>(n_, held);
+    }
+    manifold = slot.get();
+  }
+  problem_->SetManifold(x_.data(), manifold);
+  held_ = mask;
+}
+
+bool BoxedProblem::AnyAtBound() const {
+  for (int i = 0; i < n_; ++i) {
+    if (x_[i] <= lo_[i] || x_[i] >= hi_[i]) return true;
+  }
+  return false;
+}
+
+void BoxedProblem::Solve(const ceres::Solver::Options& options, Result* result) {
+  for (int i = 0; i < n_; ++i) x_[i] = std::clamp(x_[i], lo_[i], hi_[i]);
+  *result = Result();
+  result->termination = ceres::CONVERGENCE;
+  const uint64_t all = n_ == 64 ? ~uint64_t{0} : (uint64_t{1} << n_) - 1;
+  // A(x) holds only coordinates at a bound: in the interior (the usual
+  // upper-layer case) it is empty without evaluating the gradient.
+  uint64_t mask = 0;
+  // Not finite at the warm start: no active set, Ceres reports the failure.
+  if (AnyAtBound() && Linearize()) mask = ActiveMask();
+  for (int pass = 0; pass < kMaxActiveSetPasses; ++pass) {
+    if (mask == all) {
+      // Every coordinate pinned outward: x is a KKT point already.
+      double cost = 0.0;
+      for (double r : r_) cost += r * r;
+      result->cost = cost;
+      break;
+    }
+    HoldConstant(mask);
+    ceres::Solve(options, problem_.get(), &summary_);
+    ++result->passes;
+    result->iterations += summary_.num_successful_steps + summary_.num_unsuccessful_steps;
+    result->termination = summary_.termination_type;
+    result->cost = 2.0 * summary_.final_cost;
+    if (summary_.termination_type == ceres::FAILURE) break;
+    if (mask == 0 && !AnyAtBound()) break;  // A(x) is empty, as held
+    if (!Linearize()) {
+      result->termination = ceres::FAILURE;
+      break;
+    }
+    const uint64_t next = ActiveMask();
+    if (next == mask) break;
+    mask = next;
+    if (pass + 1 == kMaxActiveSetPasses) result->termination = ceres::NO_CONVERGENCE;
+  }
+}
+
+}  // namespace usvdmpc::internal

@@ -1,0 +1,123 @@
+// The Ceres layer solvers (issue 4 tuning): optimum against the independent
+// dense reference solver on real recorded paper problems, the flattened
+// lower-layer dynamics against the vessel model, and the benchmark instances.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "usvdmpc/bench_instances.h"
+#include "usvdmpc/lower_layer.h"
+#include "usvdmpc/reference_solver.h"
+#include "usvdmpc/scenario_io.h"
+#include "usvdmpc/simulation.h"
+#include "usvdmpc/upper_layer.h"
+#include "usvdmpc/vessel.h"
+
+namespace usvdmpc {
+namespace {
+
+const RecordedProblems& PaperFaultProblems() {
+  static const RecordedProblems recorded = RecordProblems(
+      LoadScenario(std::string(USVDMPC_SOURCE_DIR) + "/experiments/paper_faults.json"), 5);
+  return recorded;
+}
+
+// Ceres stops on a relative cost change of 1e-8 per step (SPEC §7); the
+// reference solver runs to a projected gradient of 1e-10. 1e-7 relative
+// leaves a factor 10 over the measured largest gap (8.9e-9).
+double CostTolerance(double cost) { return 1e-7 * (1.0 + cost); }
+
+TEST(LayerSolversTest, UpperReachesTheReferenceOptimumOnPaperProblems) {
+  const RecordedProblems& r = PaperFaultProblems();
+  for (int neighbours : {0, 2, 3}) {
+    const std::vector<UpperLayerProblem> instances = UpperBenchInstances(r, neighbours, 7);
+    UpperLayerSolver ceres(r.upper_options);
+    UpperReferenceSolver reference(r.upper_options);
+    UpperLayerSolution a, b;
+    for (size_t i = 0; i < instances.size(); ++i) {
+      ceres.Solve(instances[i], &a);
+      reference.Solve(instances[i], &b);
+      ASSERT_EQ(a.status, SolveStatus::kConverged) << "instance " << i;
+      EXPECT_NEAR(a.cost, b.cost, CostTolerance(b.cost))
+          << "neighbours " << neighbours << ", instance " << i;
+      EXPECT_NEAR(a.cost, UpperCost(r.upper_options, instances[i], a.inputs),
+                  1e-12 * (1.0 + a.cost));
+    }
+  }
+}
+
+// The lower layer pins the rudder at its bound on most paper problems
+// (tau_eq,r is far outside |tau_r| <= 1 while the command turns): the case
+// the active set exists for.
+TEST(LayerSolversTest, LowerReachesTheReferenceOptimumOnPaperProblems) {
+  const RecordedProblems& r = PaperFaultProblems();
+  LowerLayerSolver ceres(r.model, r.lower_options);
+  LowerReferenceSolver reference(r.model, r.lower_options);
+  LowerLayerSolution a, b;
+  int at_bound = 0;
+  for (size_t i = 0; i < r.lower.size(); ++i) {
+    ceres.Solve(r.lower[i], &a);
+    reference.Solve(r.lower[i], &b);
+    ASSERT_EQ(a.status, SolveStatus::kConverged) << "instance " << i;
+    EXPECT_NEAR(a.cost, b.cost, CostTolerance(b.cost)) << "instance " << i;
+    for (const Eigen::Vector2d& tau : a.inputs) {
+      EXPECT_LE(tau.cwiseAbs().maxCoeff(), 1.0);
+      at_bound += tau.cwiseAbs().maxCoeff() == 1.0 ? 1 : 0;
+    }
+  }
+  EXPECT_GT(at_bound, 0);
+}
+
+// The functor's flattened dynamics (monomials of nu, zero terms dropped)
+// give the cost of the vessel model's own RK4 (LowerCost) up to rounding, on
+// both presets, with and without prediction substeps.
+TEST(LayerSolversTest, LowerCostMatchesTheVesselModel) {
+  for (const std::string preset : {"paper", "cybership2"}) {
+    Scenario s;
+    s.vessel = preset;
+    const VesselModel model = MakeVesselModel(preset);
+    LowerLayerOptions o = LowerOptionsFor(s);
+    o.input_min = model.tau_min;
+    o.input_max = model.tau_max;
+    LowerLayerSolver solver(model, o);
+    LowerLayerProblem p;
+    p.nu0 = Eigen::Vector3d(0.4, 0.05, -0.03);
+    p.nu_ref.assign(o.np + 1, Eigen::Vector3d(0.6, 0.0, 0.02));
+    p.tau_eq = EquilibriumInput(model, p.nu_ref[1]);
+    p.tau_d = Eigen::Vector3d(0.05, -0.02, 0.01);
+    p.warm_start.assign(o.nc, Eigen::Vector2d(0.1, -0.1));
+    LowerLayerSolution sol;
+    solver.Solve(p, &sol);
+    ASSERT_NE(sol.status, SolveStatus::kFailure) << preset;
+    EXPECT_NEAR(sol.cost, LowerCost(model, o, p, sol.inputs), 1e-12 * (1.0 + sol.cost)) << preset;
+  }
+}
+
+TEST(LayerSolversTest, BenchInstancesHaveTheRequestedNeighboursAndAreReproducible) {
+  const RecordedProblems& r = PaperFaultProblems();
+  EXPECT_EQ(r.steps, 50);
+  EXPECT_EQ(r.upper_options.np, 5);
+  EXPECT_EQ(r.upper_options.nc, BenchControlHorizon(5));
+  EXPECT_EQ(r.lower.size(), 300u);
+  for (int neighbours = 0; neighbours <= 3; ++neighbours) {
+    const std::vector<UpperLayerProblem> a = UpperBenchInstances(r, neighbours, 11);
+    const std::vector<UpperLayerProblem> b = UpperBenchInstances(r, neighbours, 11);
+    ASSERT_EQ(a.size(), 250u);  // 5 followers x 50 steps
+    for (size_t i = 0; i < a.size(); ++i) {
+      ASSERT_EQ(a[i].neighbours.size(), static_cast<size_t>(neighbours));
+      for (size_t j = 0; j < a[i].neighbours.size(); ++j) {
+        EXPECT_EQ(a[i].neighbours[j].trajectory.size(), 6u);
+        EXPECT_EQ(a[i].neighbours[j].trajectory, b[i].neighbours[j].trajectory);
+        EXPECT_EQ(a[i].neighbours[j].offset_difference, b[i].neighbours[j].offset_difference);
+      }
+    }
+  }
+  EXPECT_EQ(BenchControlHorizon(3), 2);
+  EXPECT_EQ(BenchControlHorizon(20), 19);
+  EXPECT_EQ(BenchControlHorizon(1), 1);
+}
+
+}  // namespace
+}  // namespace usvdmpc
