@@ -90,12 +90,13 @@ json RunToJson(const Scenario& scenario, const TrialResult& r) {
   for (size_t i = 0; i < r.vessels.size(); ++i) {
     const VesselTrace& tr = r.vessels[i];
     json pose = json::array(), velocity = json::array(), upper = json::array(),
-         lower = json::array(), residuals = json::array();
+         lower = json::array(), lower_output = json::array(), residuals = json::array();
     for (size_t t = 0; t < tr.pose.size(); ++t) {
       pose.push_back(Vec(tr.pose[t]));
       velocity.push_back(Vec(tr.velocity[t]));
       upper.push_back(Vec(tr.upper_input[t]));
       lower.push_back(Vec(tr.lower_input[t]));
+      lower_output.push_back(Vec(tr.lower_output[t]));
       json step = json::array();
       for (const ResidualRecord& rr : tr.residuals[t]) {
         step.push_back({{"sender", rr.sender}, {"r", Number(rr.r)}});
@@ -107,6 +108,7 @@ json RunToJson(const Scenario& scenario, const TrialResult& r) {
                        {"velocity", velocity},
                        {"upper_input", upper},
                        {"lower_input", lower},
+                       {"lower_output", lower_output},
                        {"residuals", residuals}});
   }
   json formation = json::array(), shape = json::array();

@@ -205,6 +205,7 @@ struct FleetSimulation::Impl {
       for (VesselTrace& tr : result.vessels) {
         tr.pose.reserve(s.steps);
         tr.velocity.reserve(s.steps);
+        tr.lower_output.reserve(s.steps);
         tr.upper_input.reserve(s.steps);
         tr.lower_input.reserve(s.steps);
         tr.residuals.reserve(s.steps);
@@ -267,6 +268,7 @@ struct FleetSimulation::Impl {
     }
     p.neighbours.resize(used);
     p.warm_start = r.upper_warm;
+    if (options.observe_upper) (*options.observe_upper)(i, t, p);
     upper_solver->Solve(p, &r.upper);
     RecordSolve(r.upper.solve_us, r.upper.iterations, r.upper.status, &result.upper, i, "upper");
     result.upper.max_terminal_residual =
@@ -419,6 +421,7 @@ struct FleetSimulation::Impl {
       p.nu_ref[0] = p.nu_ref[1];
       p.tau_eq = EquilibriumInput(model, p.nu_ref[1]);
       p.warm_start = r.lower_warm;
+      if (options.observe_lower) (*options.observe_lower)(i, t, p);
       lower_solver->Solve(p, &r.lower);
       RecordSolve(r.lower.solve_us, r.lower.iterations, r.lower.status, &result.lower, i,
                   "lower");
@@ -521,6 +524,8 @@ struct FleetSimulation::Impl {
                                                  : Eigen::Vector3d(ActuatorScale(i) *
                                                                    v[i].upper.first_input()));
         result.vessels[i].residuals.push_back(std::move(step_residuals[i]));
+        result.vessels[i].lower_output.push_back(s.plant == Plant::kDynamic ? v[i].plant.nu
+                                                                            : v[i].lower_nu);
       }
       LowerAndPlant(i);
     }

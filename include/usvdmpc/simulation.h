@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -26,6 +27,11 @@ struct TrialOptions {
   uint64_t seed = 0;         // master seed (sweep) or the run's seed
   uint64_t trial_index = 0;  // trial k: its streams come from (seed, k) alone
   bool record_trace = true;  // per-step vessel records (usvdmpc run)
+  // Observers of each layer problem just before it is solved, called with the
+  // vessel (0-based) and the step; null (the default) costs one branch. The
+  // benchmarks record their instances with them (bench_instances.h).
+  const std::function<void(int, int, const UpperLayerProblem&)>* observe_upper = nullptr;
+  const std::function<void(int, int, const LowerLayerProblem&)>* observe_lower = nullptr;
 };
 
 struct ResidualRecord {
@@ -37,6 +43,9 @@ struct ResidualRecord {
 struct VesselTrace {
   std::vector<Eigen::Vector3d> pose;
   std::vector<Eigen::Vector3d> velocity;
+  // The lower layer's velocity state nu(t) (paper Fig. 8): the vessel's own
+  // in the dynamic plant, the lower layer's model state in the kinematic one.
+  std::vector<Eigen::Vector3d> lower_output;
   std::vector<Eigen::Vector3d> upper_input;
   std::vector<Eigen::Vector2d> lower_input;
   std::vector<std::vector<ResidualRecord>> residuals;

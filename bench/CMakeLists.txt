@@ -1,0 +1,15 @@
+# usvdmpc_bench: one Google Benchmark binary for both layers, the reference
+# solvers, the fleet step, the trial and the sweep throughput (bench/README.md).
+add_executable(usvdmpc_bench
+  bench_support.cc
+  layer_benchmarks.cc
+  fleet_benchmarks.cc)
+target_link_libraries(usvdmpc_bench PRIVATE
+  usvdmpc::usvdmpc benchmark::benchmark OpenMP::OpenMP_CXX)
+target_compile_options(usvdmpc_bench PRIVATE ${USVDMPC_WARNINGS})
+# The instances are recorded from the shipped paper fault scenario, found by
+# absolute path so that the binary runs from any directory.
+target_compile_definitions(usvdmpc_bench PRIVATE
+  USVDMPC_BENCH_SCENARIO="${PROJECT_SOURCE_DIR}/experiments/paper_faults.json")
+set_target_properties(usvdmpc_bench PROPERTIES
+  RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

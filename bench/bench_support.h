@@ -1,0 +1,35 @@
+// Shared pieces of the benchmarks: the recorded instances (one trial of the
+// paper fault scenario per N_p, cached), per-solve percentiles, and a count
+// of heap allocations.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "usvdmpc/bench_instances.h"
+#include "usvdmpc/scenario.h"
+
+namespace usvdmpc::bench {
+
+// The paper fault scenario (experiments/paper_faults.json), loaded once.
+const Scenario& PaperScenario();
+
+// The problems of one paper fault trial at N_p = np (N_c = np - 1), recorded
+// on first use and kept for the life of the process.
+const RecordedProblems& Recorded(int np);
+
+// Follower upper problems with exactly `neighbours` neighbours (seeded).
+const std::vector<UpperLayerProblem>& UpperInstances(int np, int neighbours);
+
+// Every lower problem of the trial.
+const std::vector<LowerLayerProblem>& LowerInstances(int np);
+
+// Nearest-rank percentile (q in (0, 1]) of an unsorted sample; sorts it.
+double Percentile(std::vector<double>* sample, double q);
+
+// Heap allocations (malloc, calloc, realloc, and so operator new) made by
+// this thread so far; 0 where the allocator cannot be counted (not glibc, or
+// under AddressSanitizer).
+uint64_t ThreadAllocationCount();
+
+}  // namespace usvdmpc::bench

@@ -1,0 +1,87 @@
+// Whole-loop benchmarks on the paper fault scenario (kinematic plant, no
+// per-step trace, as in a sweep): one fleet step, one 50-step trial, and the
+// trial throughput of an OpenMP loop with one workspace per thread.
+#include <benchmark/benchmark.h>
+#include <omp.h>
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "bench_support.h"
+#include "usvdmpc/simulation.h"
+
+namespace usvdmpc::bench {
+namespace {
+
+TrialOptions SweepTrialOptions(uint64_t trial_index) {
+  TrialOptions o;
+  o.seed = 1;
+  o.trial_index = trial_index;
+  o.record_trace = false;
+  return o;
+}
+
+// One step of all six vessels, both layers; a finished trial is replaced by
+// a new one outside the timed region.
+void BM_FleetStep(benchmark::State& state) {
+  const Scenario& s = PaperScenario();
+  TrialWorkspace workspace;
+  RunTrial(s, SweepTrialOptions(0), &workspace);  // builds the layer problems
+  auto sim = std::make_unique<FleetSimulation>(s, SweepTrialOptions(0), &workspace);
+  for (auto _ : state) {
+    if (!sim->Step()) {
+      state.PauseTiming();
+      sim = std::make_unique<FleetSimulation>(s, SweepTrialOptions(0), &workspace);
+      state.ResumeTiming();
+    }
+  }
+}
+
+void BM_Trial(benchmark::State& state) {
+  const Scenario& s = PaperScenario();
+  TrialWorkspace workspace;
+  RunTrial(s, SweepTrialOptions(0), &workspace);
+  uint64_t k = 0;
+  for (auto _ : state) {
+    TrialResult r = RunTrial(s, SweepTrialOptions(k++), &workspace);
+    benchmark::DoNotOptimize(r.steps_run);
+  }
+}
+
+// trials_per_second = trials / wall time of the parallel loops, measured
+// here: the library's rate counters divide by the main thread's CPU time.
+void BM_SweepThroughput(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(0));
+  const Scenario& s = PaperScenario();
+  std::vector<std::unique_ptr<TrialWorkspace>> workspaces;
+  for (int i = 0; i < threads; ++i) {
+    workspaces.push_back(std::make_unique<TrialWorkspace>());
+    RunTrial(s, SweepTrialOptions(0), workspaces.back().get());
+  }
+  const int batch = 4 * threads;  // trials per benchmark iteration
+  int64_t trials = 0;
+  double wall_s = 0.0;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+    for (int k = 0; k < batch; ++k) {
+      TrialResult r = RunTrial(s, SweepTrialOptions(static_cast<uint64_t>(trials + k)),
+                               workspaces[static_cast<size_t>(omp_get_thread_num())].get());
+      benchmark::DoNotOptimize(r.steps_run);
+    }
+    wall_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    trials += batch;
+  }
+  state.counters["trials_per_second"] = wall_s > 0.0 ? static_cast<double>(trials) / wall_s : 0.0;
+}
+
+BENCHMARK(BM_FleetStep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Trial)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SweepThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace usvdmpc::bench
+
+BENCHMARK_MAIN();
