@@ -1138,22 +1138,21 @@ Scenario LoadScenario(const std::string& file, const std::vector<std::string>& s
   return ScenarioFromJson(doc, file);
 }
 
-void WriteJsonAtomically(const std::string& file, const json& doc, int indent) {
-  std::string text;
-  try {
-    // Serialize first: invalid UTF-8 in a string throws here, before any file
-    // exists.
-    text = doc.dump(indent) + "\n";
-  } catch (const json::exception& e) {
-    throw std::runtime_error("cannot write " + file + ": " + e.what());
-  }
+void WriteFileAtomically(const std::string& file,
+                         const std::function<void(std::ostream&)>& write) {
   const std::string temp = file + ".tmp." + std::to_string(::getpid());
   {
     std::ofstream out(temp, std::ios::binary | std::ios::trunc);
     if (!out.is_open()) {
       throw std::runtime_error("cannot write " + temp + ": " + std::strerror(errno));
     }
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
+    try {
+      write(out);
+    } catch (const std::exception& e) {
+      out.close();
+      std::remove(temp.c_str());
+      throw std::runtime_error("cannot write " + file + ": " + e.what());
+    }
     out.flush();
     out.close();
     if (out.fail()) {
@@ -1166,6 +1165,20 @@ void WriteJsonAtomically(const std::string& file, const json& doc, int indent) {
     std::remove(temp.c_str());
     throw std::runtime_error("cannot rename " + temp + " to " + file + ": " + reason);
   }
+}
+
+void WriteJsonAtomically(const std::string& file, const json& doc, int indent) {
+  std::string text;
+  try {
+    // Serialize first: invalid UTF-8 in a string throws here, before any file
+    // exists.
+    text = doc.dump(indent) + "\n";
+  } catch (const json::exception& e) {
+    throw std::runtime_error("cannot write " + file + ": " + e.what());
+  }
+  WriteFileAtomically(file, [&](std::ostream& out) {
+    out.write(text.data(), static_cast<std::streamsize>(text.size()));
+  });
 }
 
 }  // namespace usvdmpc

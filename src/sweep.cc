@@ -900,36 +900,12 @@ ordered_json TrialLineJson(const SweepSpec& spec, const SweepResult& result, lon
 }
 
 void WriteTrialsJsonl(const std::string& file, const SweepSpec& spec, const SweepResult& result) {
-  // As WriteJsonAtomically: a temporary file beside the target, then rename,
-  // so that an interrupted run leaves no half-written file.
-  const std::string temp = file + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
-    if (!out.is_open()) {
-      throw std::runtime_error("cannot write " + temp + ": " + std::strerror(errno));
+  WriteFileAtomically(file, [&](std::ostream& out) {
+    for (long long i = 0; i < static_cast<long long>(result.trials.size()); ++i) {
+      if (result.trials[static_cast<size_t>(i)].status == TrialStatus::kNotRun) continue;
+      out << TrialLineJson(spec, result, i).dump() << '\n';
     }
-    try {
-      for (long long i = 0; i < static_cast<long long>(result.trials.size()); ++i) {
-        if (result.trials[static_cast<size_t>(i)].status == TrialStatus::kNotRun) continue;
-        out << TrialLineJson(spec, result, i).dump() << '\n';
-      }
-    } catch (const std::exception& e) {
-      out.close();
-      std::remove(temp.c_str());
-      throw std::runtime_error("cannot write " + file + ": " + e.what());
-    }
-    out.flush();
-    out.close();
-    if (out.fail()) {
-      std::remove(temp.c_str());
-      throw std::runtime_error("cannot write " + temp + " (disk full?)");
-    }
-  }
-  if (std::rename(temp.c_str(), file.c_str()) != 0) {
-    const std::string reason = std::strerror(errno);
-    std::remove(temp.c_str());
-    throw std::runtime_error("cannot rename " + temp + " to " + file + ": " + reason);
-  }
+  });
 }
 
 namespace {

@@ -3,6 +3,8 @@
 // the JSON path (e.g. "faults[0].link").
 #pragma once
 
+#include <functional>
+#include <ostream>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -66,5 +68,10 @@ Scenario LoadScenario(const std::string& file, const std::vector<std::string>& s
 // Writes a JSON document atomically: a temporary file beside the target, then
 // rename. On failure nothing is left behind and std::runtime_error is thrown.
 void WriteJsonAtomically(const std::string& file, const nlohmann::json& doc, int indent = 1);
+
+// The same for any content: `write` streams it into the temporary file; an
+// exception from it, a failed stream or a failed rename leaves nothing behind.
+void WriteFileAtomically(const std::string& file,
+                         const std::function<void(std::ostream&)>& write);
 
 }  // namespace usvdmpc
