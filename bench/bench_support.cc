@@ -42,14 +42,6 @@ const std::vector<UpperLayerProblem>& UpperInstances(int np, int neighbours) {
 
 const std::vector<LowerLayerProblem>& LowerInstances(int np) { return Recorded(np).lower; }
 
-double Percentile(std::vector<double>* sample, double q) {
-  if (sample->empty()) return 0.0;
-  std::sort(sample->begin(), sample->end());
-  const double rank = std::ceil(q * static_cast<double>(sample->size()));
-  const size_t index = static_cast<size_t>(std::max(1.0, rank)) - 1;
-  return (*sample)[std::min(index, sample->size() - 1)];
-}
-
 }  // namespace usvdmpc::bench
 
 // Counting allocator: glibc lets a program interpose malloc and forward to

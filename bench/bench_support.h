@@ -24,9 +24,6 @@ const std::vector<UpperLayerProblem>& UpperInstances(int np, int neighbours);
 // Every lower problem of the trial.
 const std::vector<LowerLayerProblem>& LowerInstances(int np);
 
-// Nearest-rank percentile (q in (0, 1]) of an unsorted sample; sorts it.
-double Percentile(std::vector<double>* sample, double q);
-
 // Heap allocations (malloc, calloc, realloc, and so operator new) made by
 // this thread so far; 0 where the allocator cannot be counted (not glibc, or
 // under AddressSanitizer).

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "bench_support.h"
+#include "usvdmpc/metrics.h"
 #include "usvdmpc/lower_layer.h"
 #include "usvdmpc/reference_solver.h"
 #include "usvdmpc/upper_layer.h"
@@ -52,9 +53,11 @@ void RunSolves(benchmark::State& state,
   for (double us : solve_us) total_us += us;
   state.SetItemsProcessed(static_cast<int64_t>(solve_us.size()));
   state.counters["mean_us"] = total_us / n;
-  state.counters["p50_us"] = Percentile(&solve_us, 0.50);
-  state.counters["p95_us"] = Percentile(&solve_us, 0.95);
-  state.counters["p99_us"] = Percentile(&solve_us, 0.99);
+  // The percentile definition of the run and sweep outputs (metrics.h).
+  const SampleSummary times = Summarize(solve_us);
+  state.counters["p50_us"] = times.p50;
+  state.counters["p95_us"] = times.p95;
+  state.counters["p99_us"] = times.p99;
   state.counters["iterations_mean"] = static_cast<double>(iterations) / n;
   state.counters["allocs_per_solve"] = static_cast<double>(allocations) / n;
   state.counters["instances"] = static_cast<double>(instances.size());
