@@ -45,6 +45,13 @@ target_link_libraries(usvdmpc
 target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)
 target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
 
+# Tools of the tests and benchmarks (recorded layer instances); not part of
+# the library users link.
+add_library(usvdmpc_testing STATIC testing/bench_instances.cc)
+target_include_directories(usvdmpc_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(usvdmpc_testing PUBLIC usvdmpc::usvdmpc)
+target_compile_options(usvdmpc_testing PRIVATE ${USVDMPC_WARNINGS})
+
 add_executable(usvdmpc_cli cli/main.cc)
 set_target_properties(usvdmpc_cli PROPERTIES OUTPUT_NAME usvdmpc
                       RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -57,7 +64,7 @@ if(USVDMPC_BUILD_TESTS)
   include(GoogleTest)
   file(GLOB USVDMPC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.cc)
   add_executable(usvdmpc_tests ${USVDMPC_TEST_SOURCES})
-  target_link_libraries(usvdmpc_tests PRIVATE usvdmpc::usvdmpc Ceres::ceres GTest::gtest_main)
+  target_link_libraries(usvdmpc_tests PRIVATE usvdmpc::usvdmpc usvdmpc_testing Ceres::ceres GTest::gtest_main)
   target_compile_options(usvdmpc_tests PRIVATE ${USVDMPC_WARNINGS})
   target_compile_definitions(usvdmpc_tests PRIVATE
     USVDMPC_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"

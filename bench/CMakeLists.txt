@@ -5,7 +5,7 @@ add_executable(usvdmpc_bench
   layer_benchmarks.cc
   fleet_benchmarks.cc)
 target_link_libraries(usvdmpc_bench PRIVATE
-  usvdmpc::usvdmpc benchmark::benchmark OpenMP::OpenMP_CXX)
+  usvdmpc::usvdmpc usvdmpc_testing benchmark::benchmark OpenMP::OpenMP_CXX)
 target_compile_options(usvdmpc_bench PRIVATE ${USVDMPC_WARNINGS})
 # The instances are recorded from the shipped paper fault scenario, found by
 # absolute path so that the binary runs from any directory.

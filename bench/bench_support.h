@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "usvdmpc/bench_instances.h"
+#include "testing/bench_instances.h"
 #include "usvdmpc/scenario.h"
 
 namespace usvdmpc::bench {

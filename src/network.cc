@@ -94,4 +94,11 @@ std::optional<Message> DeliverMessage(const Scenario& s,
   return m;
 }
 
+Network::Network(const Scenario& scenario, uint64_t seed, uint64_t trial)
+    : s_(scenario), seed_(seed), trial_(trial), replay_store_(scenario.faults.size()) {}
+
+std::optional<Message> Network::Deliver(int sender, int receiver, int t, const Message& genuine) {
+  return DeliverMessage(s_, sender, receiver, t, genuine, seed_, trial_, &replay_store_);
+}
+
 }  // namespace usvdmpc

@@ -24,20 +24,20 @@ json Vec(const Eigen::Vector3d& v) { return json::array({Number(v[0]), Number(v[
 json Vec(const Eigen::Vector2d& v) { return json::array({Number(v[0]), Number(v[1])}); }
 
 json EventJson(const Event& e) {
-  json j = {{"type", e.type}, {"step", e.step}};
+  json j = {{"type", ToString(e.type)}, {"step", e.step}};
   if (e.fault >= 0) j["fault"] = e.fault;
-  if (e.type == "link_declared_failed") {
+  if (e.type == EventType::kLinkDeclaredFailed) {
     j["sender"] = e.sender;
     j["receiver"] = e.receiver;
     j["residual"] = Number(e.residual);
-  } else if (e.type == "backup_activated") {
+  } else if (e.type == EventType::kBackupActivated) {
     j["sender"] = e.sender;
     j["receiver"] = e.receiver;
-  } else if (e.type == "isolated") {
+  } else if (e.type == EventType::kIsolated) {
     j["vessel"] = e.vessel;
-  } else if (e.type == "solver_failure") {
+  } else if (e.type == EventType::kSolverFailure) {
     j["vessel"] = e.vessel;
-    j["layer"] = e.layer;
+    j["layer"] = ToString(e.layer);
   }
   return j;
 }
@@ -165,15 +165,15 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
     out << buf;
   }
   for (const Event& e : r.events) {
-    if (e.type == "link_declared_failed") {
+    if (e.type == EventType::kLinkDeclaredFailed) {
       std::snprintf(buf, sizeof buf, "  step %d: link %d->%d declared failed (r = %.3g)\n",
                     e.step, e.sender, e.receiver, e.residual);
       out << buf;
-    } else if (e.type == "backup_activated") {
+    } else if (e.type == EventType::kBackupActivated) {
       std::snprintf(buf, sizeof buf, "  step %d: backup %d->%d activated\n", e.step, e.sender,
                     e.receiver);
       out << buf;
-    } else if (e.type == "isolated") {
+    } else if (e.type == EventType::kIsolated) {
       std::snprintf(buf, sizeof buf, "  step %d: vessel %d isolated\n", e.step, e.vessel);
       out << buf;
     }

@@ -5,11 +5,11 @@ namespace usvdmpc {
 // The strings below are the spellings of SPEC §15; scenario_io.cc parses enums
 // by comparing against them, so they are the single source of truth.
 
-const char* ToString(Plant p) {
+const char* ToString(PlantMode p) {
   switch (p) {
-    case Plant::kKinematic:
+    case PlantMode::kKinematic:
       return "kinematic";
-    case Plant::kDynamic:
+    case PlantMode::kDynamic:
       return "dynamic";
   }
   return "unknown";
@@ -57,9 +57,9 @@ const char* ToString(ResidualComponents r) {
   return "unknown";
 }
 
-const char* ToString(Detector d) {
+const char* ToString(DetectorKind d) {
   switch (d) {
-    case Detector::kThreshold:
+    case DetectorKind::kThreshold:
       return "threshold";
   }
   return "unknown";

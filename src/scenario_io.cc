@@ -123,7 +123,7 @@ class ScenarioParser {
   }
 
  private:
-  static constexpr std::array<Plant, 2> kPlants{Plant::kKinematic, Plant::kDynamic};
+  static constexpr std::array<PlantMode, 2> kPlants{PlantMode::kKinematic, PlantMode::kDynamic};
   static constexpr std::array<Algorithm, 3> kAlgorithms{Algorithm::kDmpcPv, Algorithm::kDmpcNoPv,
                                                         Algorithm::kDecentralized};
   static constexpr std::array<UpperKinematics, 2> kKinematics{UpperKinematics::kNonlinear,
@@ -132,7 +132,7 @@ class ScenarioParser {
                                                                   LowerReference::kPlan};
   static constexpr std::array<ResidualComponents, 2> kResiduals{ResidualComponents::kXY,
                                                                 ResidualComponents::kY};
-  static constexpr std::array<Detector, 1> kDetectors{Detector::kThreshold};
+  static constexpr std::array<DetectorKind, 1> kDetectors{DetectorKind::kThreshold};
   static constexpr std::array<FaultType, 7> kFaultTypes{
       FaultType::kBias, FaultType::kRamp,     FaultType::kNoise,      FaultType::kReplay,
       FaultType::kDrop, FaultType::kActuator, FaultType::kCompromised};

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "usvdmpc/bench_instances.h"
+#include "testing/bench_instances.h"
 #include "usvdmpc/lower_layer.h"
 #include "usvdmpc/reference_solver.h"
 #include "usvdmpc/scenario_io.h"
@@ -78,7 +78,7 @@ TEST(LayerSolversTest, LowerCostMatchesTheVesselModel) {
     Scenario s;
     s.vessel = preset;
     const VesselModel model = MakeVesselModel(preset);
-    LowerLayerOptions o = LowerOptionsFor(s);
+    LowerLayerOptions o = LowerOptionsFor(s, model);
     o.input_min = model.tau_min;
     o.input_max = model.tau_max;
     LowerLayerSolver solver(model, o);

@@ -26,7 +26,7 @@ TrialResult RunExperiment(const std::string& file, const std::vector<std::string
 std::vector<Event> Declarations(const TrialResult& r) {
   std::vector<Event> out;
   for (const Event& e : r.events) {
-    if (e.type == "link_declared_failed") out.push_back(e);
+    if (e.type == EventType::kLinkDeclaredFailed) out.push_back(e);
   }
   return out;
 }
@@ -60,7 +60,7 @@ TEST(PaperTest, PostVerificationDetectsBothLinkFaultsAndSwitchesToBackups) {
   EXPECT_TRUE(declared[1].step == 30 || declared[1].step == 31) << declared[1].step;
   std::vector<std::pair<int, int>> backups;
   for (const Event& e : r.events) {
-    if (e.type == "backup_activated") backups.emplace_back(e.sender, e.receiver);
+    if (e.type == EventType::kBackupActivated) backups.emplace_back(e.sender, e.receiver);
   }
   EXPECT_EQ(backups, (std::vector<std::pair<int, int>>{{5, 4}, {5, 6}}));
   ASSERT_EQ(r.metrics.faults.size(), 2u);

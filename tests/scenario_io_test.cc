@@ -149,7 +149,7 @@ TEST(ScenarioFromJsonTest, NonDefaultScenarioRoundTrips) {
   json fixed = doc;
   fixed["topology"]["backups"] = json::object();
   const Scenario s = ScenarioFromJson(fixed, "custom.json");
-  EXPECT_EQ(s.plant, Plant::kDynamic);
+  EXPECT_EQ(s.plant, PlantMode::kDynamic);
   EXPECT_EQ(s.algorithm, Algorithm::kDmpcNoPv);
   EXPECT_EQ(s.upper.kinematics, UpperKinematics::kFrozenHeading);
   EXPECT_EQ(s.upper.Q, (std::array<double, 3>{2, 2, 0}));

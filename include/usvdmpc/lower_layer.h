@@ -17,7 +17,7 @@
 
 #include <Eigen/Core>
 
-#include "usvdmpc/upper_layer.h"  // SolveStatus
+#include "usvdmpc/solve_status.h"
 #include "usvdmpc/vessel.h"
 
 namespace usvdmpc {

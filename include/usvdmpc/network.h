@@ -52,4 +52,20 @@ std::optional<Message> DeliverMessage(const Scenario& scenario,
 // True when fault f corrupts messages on sender -> receiver at step t.
 bool FaultActiveOnLink(const FaultConfig& f, int sender, int receiver, int t);
 
+// The network of one trial: delivers each sender's message to each receiver
+// through the scenario's link and vessel faults (DeliverMessage), keeping
+// what a replay fault recorded.
+class Network {
+ public:
+  Network(const Scenario& scenario, uint64_t seed, uint64_t trial);
+  // The message sent at step t on sender -> receiver (1-based), as it
+  // arrives; nullopt when it is dropped.
+  std::optional<Message> Deliver(int sender, int receiver, int t, const Message& genuine);
+
+ private:
+  const Scenario& s_;
+  uint64_t seed_, trial_;
+  std::vector<std::optional<Message>> replay_store_;
+};
+
 }  // namespace usvdmpc

@@ -12,20 +12,20 @@
 
 namespace usvdmpc {
 
-enum class Plant { kKinematic, kDynamic };
+enum class PlantMode { kKinematic, kDynamic };
 enum class Algorithm { kDmpcPv, kDmpcNoPv, kDecentralized };
 enum class UpperKinematics { kNonlinear, kFrozenHeading };
 enum class LowerReference { kFirst, kPlan };
 enum class ResidualComponents { kXY, kY };
-enum class Detector { kThreshold };
+enum class DetectorKind { kThreshold };
 enum class FaultType { kBias, kRamp, kNoise, kReplay, kDrop, kActuator, kCompromised };
 
-const char* ToString(Plant p);
+const char* ToString(PlantMode p);
 const char* ToString(Algorithm a);
 const char* ToString(UpperKinematics k);
 const char* ToString(LowerReference r);
 const char* ToString(ResidualComponents r);
-const char* ToString(Detector d);
+const char* ToString(DetectorKind d);
 const char* ToString(FaultType f);
 
 // True for fault types that target a link [sender, receiver]; false for those
@@ -85,7 +85,7 @@ struct PvConfig {
   double sigma = 0.5;  // detection threshold on r_ij (L)
   double gain = 1.0;   // compensation gain kappa
   ResidualComponents residual = ResidualComponents::kXY;
-  Detector detector = Detector::kThreshold;
+  DetectorKind detector = DetectorKind::kThreshold;
   int drop_timeout = 1;  // missing messages before a drop is declared
 };
 
@@ -128,7 +128,7 @@ struct Scenario {
   std::string name = "paper";
   int steps = 50;
   double dt = 2.0;  // control period T (s)
-  Plant plant = Plant::kKinematic;
+  PlantMode plant = PlantMode::kKinematic;
   std::string vessel = "paper";
   std::optional<double> integrator_dt;  // default dt / 20
   Algorithm algorithm = Algorithm::kDmpcPv;

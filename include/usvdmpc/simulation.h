@@ -1,5 +1,6 @@
-// One trial: the fleet of vessel controllers, the network, the plant, the
-// faults and disturbances, stepped in the order of SPEC §6.2.
+// One trial: the fleet of vessel controllers (vessel_controller.h), the
+// network (network.h) and the plant (plant.h), stepped in the order of
+// SPEC §6.2, with the trial's records and metrics.
 //
 // The Scenario is shared read-only; all mutable scratch (the Ceres problems
 // of both layers) lives in a TrialWorkspace, one per thread, reused across
@@ -16,10 +17,12 @@
 
 #include <Eigen/Core>
 
+#include "usvdmpc/events.h"
 #include "usvdmpc/lower_layer.h"
 #include "usvdmpc/metrics.h"
 #include "usvdmpc/scenario.h"
 #include "usvdmpc/upper_layer.h"
+#include "usvdmpc/vessel_controller.h"
 
 namespace usvdmpc {
 
@@ -49,18 +52,6 @@ struct VesselTrace {
   std::vector<Eigen::Vector3d> upper_input;
   std::vector<Eigen::Vector2d> lower_input;
   std::vector<std::vector<ResidualRecord>> residuals;
-};
-
-struct Event {
-  std::string type;  // fault_start, fault_end, link_declared_failed, backup_activated,
-                     // isolated, solver_failure
-  int step = 0;
-  int fault = -1;     // fault index (0-based, as in the scenario's list)
-  int sender = 0;     // 1-based, 0 = none
-  int receiver = 0;   // 1-based
-  int vessel = 0;     // 1-based
-  std::string layer;  // "upper" / "lower"
-  double residual = std::numeric_limits<double>::quiet_NaN();  // NaN: a missed message
 };
 
 // Raw solve records of one layer over a trial.
@@ -98,9 +89,6 @@ class TrialWorkspace {
   std::unique_ptr<UpperLayerSolver> upper_;
   std::unique_ptr<LowerLayerSolver> lower_;
 };
-
-UpperLayerOptions UpperOptionsFor(const Scenario& s);
-LowerLayerOptions LowerOptionsFor(const Scenario& s);
 
 class FleetSimulation {
  public:

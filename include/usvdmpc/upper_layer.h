@@ -21,6 +21,8 @@
 
 #include <Eigen/Core>
 
+#include "usvdmpc/solve_status.h"
+
 namespace usvdmpc {
 
 struct UpperLayerOptions {
@@ -60,8 +62,6 @@ struct UpperLayerProblem {
   // Initial guess, N_c inputs (already the shifted previous solution).
   std::vector<Eigen::Vector3d> warm_start;
 };
-
-enum class SolveStatus { kConverged, kNoConvergence, kFailure };
 
 struct UpperLayerSolution {
   std::vector<Eigen::Vector3d> inputs;      // N_c decision inputs

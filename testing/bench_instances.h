@@ -1,6 +1,8 @@
 // Benchmark instances: real layer problems recorded from a paper-scenario
-// trial (issue 4). The benchmarks solve exactly the problems the closed loop
-// hands its solvers, warm starts included (the shifted previous solution).
+// trial. The benchmarks solve exactly the problems the closed loop hands its
+// solvers, warm starts included (the shifted previous solution). A tool of
+// the benchmarks and tests (library usvdmpc_testing), not of the library
+// users link.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,4 +1,4 @@
-#include "usvdmpc/bench_instances.h"
+#include "testing/bench_instances.h"
 
 #include <algorithm>
 #include <functional>
@@ -23,8 +23,8 @@ RecordedProblems RecordProblems(const Scenario& scenario, int np) {
   }
   RecordedProblems out;
   out.upper_options = UpperOptionsFor(s);
-  out.lower_options = LowerOptionsFor(s);
   out.model = MakeVesselModel(s.vessel);
+  out.lower_options = LowerOptionsFor(s, out.model);
   out.num_vessels = s.num_vessels();
   for (const auto& o : s.offsets) {
     out.slot_world.push_back(Rotation2(s.reference.heading) * Eigen::Vector2d(o[0], o[1]));
