@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "usvdmpc/geometry.h"
+#include "usvdmpc/kinematics.h"
 #include "usvdmpc/rng.h"
 
 namespace usvdmpc {
@@ -67,8 +68,7 @@ void Plant::ApplyThrust(int i, const Eigen::Vector2d& tau, double h) {
 
 void Plant::ApplyCommand(int i, const Eigen::Vector3d& command) {
   VesselState& z = vessels_[i].truth;
-  z.pose.head<2>() += s_.dt * (Rotation2(z.pose.z()) * command.head<2>() + current(i));
-  z.pose.z() += s_.dt * command.z();
+  z.pose = KinematicStep(z.pose, command, z.pose.z(), s_.dt, s_.dt * current(i));
   z.nu = command;
 }
 

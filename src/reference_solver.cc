@@ -26,6 +26,7 @@
 #include <Eigen/Cholesky>
 
 #include "usvdmpc/geometry.h"
+#include "usvdmpc/kinematics.h"
 
 namespace usvdmpc {
 namespace {
@@ -485,9 +486,9 @@ class UpperModel {
       const double c = std::cos(psi), s = std::sin(psi);
       cos_[k] = c;
       sin_[k] = s;
-      z_[k + 1](0) = z_[k](0) + t * (c * u(0) - s * u(1)) + problem_->d_hat(0);
-      z_[k + 1](1) = z_[k](1) + t * (s * u(0) + c * u(1)) + problem_->d_hat(1);
-      z_[k + 1](2) = z_[k](2) + t * u(2);
+      z_[k + 1] = z_[k];
+      KinematicStep(c, s, u(0), u(1), u(2), t, problem_->d_hat, &z_[k + 1](0), &z_[k + 1](1),
+                    &z_[k + 1](2));
       if (!sensitivities) continue;
       const double a0 = options_.frozen_heading ? 0.0 : t * (-s * u(0) - c * u(1));
       const double a1 = options_.frozen_heading ? 0.0 : t * (c * u(0) - s * u(1));

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "layer_common.h"
+#include "usvdmpc/kinematics.h"
 
 namespace usvdmpc {
 
@@ -44,16 +45,13 @@ struct UpperResidual {
       const T* uk = u + 3 * std::min(k, NC - 1);
       for (int a = 0; a < 3; ++a) *r++ = data->sqrt_R[a] * (uk[a] - p.v_des[a]);
       if (o.frozen_heading) {
-        x += T_s * (c0 * uk[0] - s0 * uk[1]) + p.d_hat.x();
-        y += T_s * (s0 * uk[0] + c0 * uk[1]) + p.d_hat.y();
+        KinematicStep(c0, s0, uk[0], uk[1], uk[2], T_s, p.d_hat, &x, &y, &psi);
       } else {
         using std::cos;
         using std::sin;
         const T c = cos(psi), s = sin(psi);
-        x += T_s * (c * uk[0] - s * uk[1]) + p.d_hat.x();
-        y += T_s * (s * uk[0] + c * uk[1]) + p.d_hat.y();
+        KinematicStep(c, s, uk[0], uk[1], uk[2], T_s, p.d_hat, &x, &y, &psi);
       }
-      psi += T_s * uk[2];
       const int kk = k + 1;
       const Eigen::Vector3d& zd = p.z_des[kk];
       *r++ = data->sqrt_Q[0] * (x - zd.x());
@@ -96,9 +94,7 @@ void UpperRollout(const UpperLayerOptions& o,
   const int nc = static_cast<int>(inputs.size());
   for (int k = 0; k < o.np; ++k) {
     const Eigen::Vector3d& u = inputs[std::min(k, nc - 1)];
-    const double heading = o.frozen_heading ? z0.z() : z.z();
-    z.head<2>() += o.dt_s * Rotation2(heading) * u.head<2>() + d_hat;
-    z.z() += o.dt_s * u.z();
+    z = KinematicStep(z, u, o.frozen_heading ? z0.z() : z.z(), o.dt_s, d_hat);
     (*trajectory)[k + 1] = z;
   }
 }

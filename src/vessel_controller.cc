@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "usvdmpc/geometry.h"
+#include "usvdmpc/kinematics.h"
 
 namespace usvdmpc {
 
@@ -155,12 +156,10 @@ const UpperLayerSolution& VesselController::Plan(int t,
   predicted_next_ = upper_.trajectory[1];
   has_prediction_ = true;
 
-  // SPEC §7.3: z^a(k|t+1) = z*(k+1|t), the tail extended by V_des.
+  // SPEC §7.3: z^a(k|t+1) = z*(k+1|t), the tail extended by the map with V_des.
   const std::vector<Eigen::Vector3d>& z = upper_.trajectory;
   for (int k = 0; k < np; ++k) assumed_[k] = z[k + 1];
-  Eigen::Vector3d tail = z[np];
-  tail.head<2>() += s.dt * Rotation2(tail.z()) * p.v_des.head<2>() + p.d_hat;
-  assumed_[np] = tail;
+  assumed_[np] = KinematicStep(z[np], p.v_des, z[np].z(), s.dt, p.d_hat);
 
   // SPEC §6.2 step 5: the genuine message of step t.
   outbox_.sent_step = t;
