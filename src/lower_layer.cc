@@ -19,21 +19,24 @@ namespace {
 //
 //   nu_dot = M^-1 (B tau + tau_d - n(nu))
 //          = sum_t W(:,t) m_t(nu) + G tau + c,    G = M^-1 B, c = M^-1 tau_d,
-//   m(nu)  = (u, v, r, v r, r^2, |u| u, u^3, u r, |v| v, u v, |r| r),
+//   m(nu)  = (u, v, r, v r, r^2, |u| u, u^3, u r, |v| v, u v, |r| r,
+//             |r| v, |v| r),
 //
 // with W = -M^-1 N and N the coefficients of n(nu) = C(nu) nu + D(nu) nu
 // (CoriolisAndDamping, with a1 = m - Y_vdot, a2 = m x_g - Y_rdot,
 // a3 = m - X_udot):
 //   n_u = -X_u u - a1 v r - a2 r^2 - X_uu |u| u - X_uuu u^3
-//   n_v = -Y_v v - Y_r r + a3 u r - Y_vv |v| v
-//   n_r = -N_v v - N_r r + a2 u r + (a1 - a3) u v - N_rr |r| r
+//   n_v = -Y_v v - Y_r r + a3 u r - Y_vv |v| v - Y_rr |r| r
+//         - Y_rv |r| v - Y_vr |v| r
+//   n_r = -N_v v - N_r r + a2 u r + (a1 - a3) u v - N_vv |v| v - N_rr |r| r
+//         - N_rv |r| v - N_vr |v| r
 // Only nonzero weights are kept, and G tau + c is formed once per RK4 step
 // (tau is held over it). The paper vessel keeps two monomials (v r, u r) and
 // three input weights: a derivative of Jets costs 2 products and 5 axpys
 // instead of the ~60 Jet operations of the general form. The same sums in
 // another order: equal to VelocityDerivative up to rounding.
 struct FlatDynamics {
-  static constexpr int kMonomials = 11;
+  static constexpr int kMonomials = 13;
   struct Term {
     int row;
     int monomial;
@@ -61,11 +64,17 @@ struct FlatDynamics {
     N(1, 2) = -v.Y_r;
     N(1, 7) = a3;
     N(1, 8) = -v.Y_vv;
+    N(1, 10) = -v.Y_rr;
+    N(1, 11) = -v.Y_rv;
+    N(1, 12) = -v.Y_vr;
     N(2, 1) = -v.N_v;
     N(2, 2) = -v.N_r;
     N(2, 7) = a2;
+    N(2, 8) = -v.N_vv;
     N(2, 9) = a1 - a3;
     N(2, 10) = -v.N_rr;
+    N(2, 11) = -v.N_rv;
+    N(2, 12) = -v.N_vr;
     const Eigen::Matrix<double, 3, kMonomials> W = -v.M_inv * N;
     for (int t = 0; t < kMonomials; ++t) {
       bool used = false;
@@ -130,8 +139,14 @@ struct FlatDynamics {
         case 9:
           m[t] = u * v;
           break;
-        default:
+        case 10:
           m[t] = abs(r) * r;
+          break;
+        case 11:
+          m[t] = abs(r) * v;
+          break;
+        default:
+          m[t] = abs(v) * r;
           break;
       }
     }

@@ -585,21 +585,27 @@ int Sign(double a) { return (a > 0.0) - (a < 0.0); }
 // C(nu) nu + D(nu) nu. Written out (c13 = c13_r r + c13_v v, see
 // CoriolisAndDampingJacobian):
 //   n0 = -c13_r r^2 - c13_v v r - X_u u - X_uu |u| u - X_uuu u^3
-//   n1 = m_a u r - Y_v v - Y_vv |v| v - Y_r r,           m_a = m - X_udot
-//   n2 = (c13_r r + c13_v v) u - m_a u v - N_v v - N_r r - N_rr |r| r
-// with d2(|u| u)/du2 = 2 sign(u).
+//   n1 = m_a u r - Y_v v - Y_vv |v| v - Y_rv |r| v
+//        - Y_r r - Y_vr |v| r - Y_rr |r| r,                m_a = m - X_udot
+//   n2 = (c13_r r + c13_v v) u - m_a u v - N_v v - N_vv |v| v - N_rv |r| v
+//        - N_r r - N_vr |v| r - N_rr |r| r
+// with d2(|u| u)/du2 = 2 sign(u), d2(|r| v)/dv dr = sign(r) and
+// d2(|r| v)/dr2 = 0 away from r = 0 (the kinks, where the Hessian is
+// undefined and sign(0) = 0 is used).
 Matrix3d ContractedDampingHessian(const VesselModel& v, const Vector3d& rho,
                                   const Vector3d& nu) {
   const double c13_v = v.m - v.Y_vdot;
   const double c13_r = v.m * v.x_g - v.Y_rdot;
   const double m_a = v.m - v.X_udot;
+  const int sv = Sign(nu(1)), sr = Sign(nu(2));
   Matrix3d hs;
   hs(0, 0) = rho(0) * (-2.0 * v.X_uu * Sign(nu(0)) - 6.0 * v.X_uuu * nu(0));
-  hs(1, 1) = rho(1) * (-2.0 * v.Y_vv * Sign(nu(1)));
-  hs(2, 2) = -2.0 * rho(0) * c13_r - 2.0 * rho(2) * v.N_rr * Sign(nu(2));
+  hs(1, 1) = rho(1) * (-2.0 * v.Y_vv * sv) + rho(2) * (-2.0 * v.N_vv * sv);
+  hs(2, 2) = -2.0 * rho(0) * c13_r - 2.0 * rho(1) * v.Y_rr * sr - 2.0 * rho(2) * v.N_rr * sr;
   hs(0, 1) = hs(1, 0) = rho(2) * (c13_v - m_a);
   hs(0, 2) = hs(2, 0) = rho(1) * m_a + rho(2) * c13_r;
-  hs(1, 2) = hs(2, 1) = -rho(0) * c13_v;
+  hs(1, 2) = hs(2, 1) = -rho(0) * c13_v - rho(1) * (v.Y_rv * sr + v.Y_vr * sv) -
+                        rho(2) * (v.N_rv * sr + v.N_vr * sv);
   return hs;
 }
 
@@ -879,28 +885,42 @@ double MicrosecondsSince(std::chrono::steady_clock::time_point start) {
 // dn/dnu, differentiating CoriolisAndDamping (vessel.h) term by term:
 //   c13 = m (x_g r + v) - (Y_vdot v + Y_rdot r),  c23 = (m - X_udot) u
 //   n0 = -c13 r + d11 u,  d11 = -X_u - X_uu |u| - X_uuu u^2
-//   n1 = c23 r + d22 v + d23 r,  d22 = -Y_v - Y_vv |v|,  d23 = -Y_r
-//   n2 = c13 u - c23 v + d32 v + d33 r,  d32 = -N_v,  d33 = -N_r - N_rr |r|
+//   n1 = c23 r + d22 v + d23 r,  d22 = -Y_v - Y_vv |v| - Y_rv |r|,
+//                                d23 = -Y_r - Y_vr |v| - Y_rr |r|
+//   n2 = c13 u - c23 v + d32 v + d33 r,  d32 = -N_v - N_vv |v| - N_rv |r|,
+//                                        d33 = -N_r - N_vr |v| - N_rr |r|
+// with d|x|/dx = sign(x) (0 at the kink).
 Eigen::Matrix3d CoriolisAndDampingJacobian(const VesselModel& v, const Eigen::Vector3d& nu) {
   const double u = nu(0), sway = nu(1), r = nu(2);
+  const double abs_v = std::abs(sway), abs_r = std::abs(r);
+  const int sv = Sign(sway), sr = Sign(r);
   const double c13 = v.m * (v.x_g * r + sway) - (v.Y_vdot * sway + v.Y_rdot * r);
   const double c13_v = v.m - v.Y_vdot;        // dc13/dv
   const double c13_r = v.m * v.x_g - v.Y_rdot;  // dc13/dr
   const double mu_a = v.m - v.X_udot;           // dc23/du
   const double c23 = mu_a * u;
+  const double d22 = -v.Y_v - v.Y_vv * abs_v - v.Y_rv * abs_r;
+  const double d23 = -v.Y_r - v.Y_vr * abs_v - v.Y_rr * abs_r;
+  const double d32 = -v.N_v - v.N_vv * abs_v - v.N_rv * abs_r;
+  const double d33 = -v.N_r - v.N_vr * abs_v - v.N_rr * abs_r;
   Eigen::Matrix3d j;
   // d(d11 u)/du = -X_u - 2 X_uu |u| - 3 X_uuu u^2.
   j(0, 0) = -v.X_u - 2.0 * v.X_uu * std::abs(u) - 3.0 * v.X_uuu * u * u;
   j(0, 1) = -c13_v * r;
   j(0, 2) = -c13_r * r - c13;
   j(1, 0) = mu_a * r;
-  // d(d22 v)/dv = -Y_v - 2 Y_vv |v|.
-  j(1, 1) = -v.Y_v - 2.0 * v.Y_vv * std::abs(sway);
-  j(1, 2) = c23 - v.Y_r;
+  // d(d22 v + d23 r)/dv = d22 + (dd22/dv) v + (dd23/dv) r
+  //                     = d22 - Y_vv |v| - Y_vr sign(v) r.
+  j(1, 1) = d22 - v.Y_vv * abs_v - v.Y_vr * sv * r;
+  // d(c23 r + d22 v + d23 r)/dr = c23 + (dd22/dr) v + d23 + (dd23/dr) r
+  //                             = c23 - Y_rv sign(r) v + d23 - Y_rr |r|.
+  j(1, 2) = c23 - v.Y_rv * sr * sway + d23 - v.Y_rr * abs_r;
   j(2, 0) = c13 - mu_a * sway;
-  j(2, 1) = c13_v * u - c23 - v.N_v;
-  // d(d33 r)/dr = -N_r - 2 N_rr |r|.
-  j(2, 2) = c13_r * u - v.N_r - 2.0 * v.N_rr * std::abs(r);
+  // d(c13 u - c23 v + d32 v + d33 r)/dv
+  //   = c13_v u - c23 + d32 - N_vv |v| - N_vr sign(v) r.
+  j(2, 1) = c13_v * u - c23 + d32 - v.N_vv * abs_v - v.N_vr * sv * r;
+  // d(c13 u + d32 v + d33 r)/dr = c13_r u - N_rv sign(r) v + d33 - N_rr |r|.
+  j(2, 2) = c13_r * u - v.N_rv * sr * sway + d33 - v.N_rr * abs_r;
   return j;
 }
 

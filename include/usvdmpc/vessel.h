@@ -17,9 +17,15 @@
 namespace usvdmpc {
 
 // Constant parameters of one vessel. Hydrodynamic coefficients use the SNAME
-// notation of the CyberShip II papers: X_u is linear surge damping, X_uu the
-// |u|u term, X_uuu the u^3 term, and so on. The paper preset leaves all damping
-// and added mass at zero.
+// notation of the CyberShip II papers with the bars dropped: X_u is linear
+// surge damping, X_uuu the u^3 term, and a two-letter subscript ab stands for
+// |a|b, the force along the second velocity scaled by the size of the first:
+// X_uu = X_|u|u, Y_vv = Y_|v|v, Y_rv = Y_|r|v, Y_vr = Y_|v|r, N_vv = N_|v|v,
+// and so on. They enter D(nu) as in SPEC §4:
+//   d11 = -X_u - X_uu |u| - X_uuu u^2
+//   d22 = -Y_v - Y_vv |v| - Y_rv |r|,   d23 = -Y_r - Y_vr |v| - Y_rr |r|
+//   d32 = -N_v - N_vv |v| - N_rv |r|,   d33 = -N_r - N_vr |v| - N_rr |r|
+// The paper preset leaves all damping and added mass at zero.
 struct VesselModel {
   std::string name;
   double m = 0.0;    // mass
@@ -27,10 +33,13 @@ struct VesselModel {
   double x_g = 0.0;  // longitudinal centre of gravity
   // Added mass.
   double X_udot = 0.0, Y_vdot = 0.0, Y_rdot = 0.0, N_vdot = 0.0, N_rdot = 0.0;
-  // Damping.
+  // Damping: surge; sway force from sway (d22) and from yaw rate (d23); yaw
+  // moment from sway (d32) and from yaw rate (d33).
   double X_u = 0.0, X_uu = 0.0, X_uuu = 0.0;
-  double Y_v = 0.0, Y_vv = 0.0, Y_r = 0.0;
-  double N_v = 0.0, N_r = 0.0, N_rr = 0.0;
+  double Y_v = 0.0, Y_vv = 0.0, Y_rv = 0.0;
+  double Y_r = 0.0, Y_vr = 0.0, Y_rr = 0.0;
+  double N_v = 0.0, N_vv = 0.0, N_rv = 0.0;
+  double N_r = 0.0, N_vr = 0.0, N_rr = 0.0;
   // Input matrix B (3x2), tau = (thrust, rudder/yaw input).
   Eigen::Matrix<double, 3, 2> B = Eigen::Matrix<double, 3, 2>::Zero();
   // Hard input bounds of the actuators.
@@ -61,12 +70,13 @@ Eigen::Matrix<T, 3, 1> CoriolisAndDamping(const VesselModel& v,
   // usual symmetry Y_rdot = N_vdot assumed in C_A.
   const T c13 = v.m * (v.x_g * r + sway) - (v.Y_vdot * sway + v.Y_rdot * r);
   const T c23 = (v.m - v.X_udot) * u;
-  // Damping, linear plus nonlinear terms.
+  // Damping, linear plus nonlinear terms (the comment on VesselModel).
+  const T abs_v = abs(sway), abs_r = abs(r);
   const T d11 = -v.X_u - v.X_uu * abs(u) - v.X_uuu * u * u;
-  const T d22 = -v.Y_v - v.Y_vv * abs(sway);
-  const T d23 = T(-v.Y_r);
-  const T d32 = T(-v.N_v);
-  const T d33 = -v.N_r - v.N_rr * abs(r);
+  const T d22 = -v.Y_v - v.Y_vv * abs_v - v.Y_rv * abs_r;
+  const T d23 = -v.Y_r - v.Y_vr * abs_v - v.Y_rr * abs_r;
+  const T d32 = -v.N_v - v.N_vv * abs_v - v.N_rv * abs_r;
+  const T d33 = -v.N_r - v.N_vr * abs_v - v.N_rr * abs_r;
   Eigen::Matrix<T, 3, 1> n;
   n(0) = -c13 * r + d11 * u;
   n(1) = c23 * r + d22 * sway + d23 * r;
