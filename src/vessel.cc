@@ -41,14 +41,22 @@ VesselModel MakeVesselModel(const std::string& preset) {
     v.X_udot = -2.0;
     v.Y_vdot = -10.0;
     v.N_rdot = -1.0;
-    v.X_u = -0.7225;
-    v.X_uu = -1.3274;
-    v.X_uuu = -5.8664;
-    v.Y_v = -0.8897;
-    v.Y_vv = -36.47;
+    // Damping exactly as published (SPEC §4), including the six cross terms
+    // between sway and yaw.
+    v.X_u = -0.72253;
+    v.X_uu = -1.32742;
+    v.X_uuu = -5.86643;
+    v.Y_v = -0.88965;
+    v.Y_vv = -36.47287;
+    v.Y_rv = -0.805;
     v.Y_r = -7.25;
+    v.Y_vr = -0.845;
+    v.Y_rr = -3.45;
     v.N_v = 0.0313;
+    v.N_vv = 3.95645;
+    v.N_rv = 0.13;
     v.N_r = -1.9;
+    v.N_vr = 0.08;
     v.N_rr = -0.75;
     v.B << 1.0, 0.0, 0.0, 0.0, 0.0, 1.0;
     v.tau_min << -2.0, -1.5;

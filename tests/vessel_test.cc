@@ -30,28 +30,54 @@ TEST(VesselTest, PaperPresetDisturbanceForceEntersDirectly) {
   EXPECT_NEAR(d[2], 2.0, 1e-12);
 }
 
+// The full published model, written out from SPEC §4 with its literal
+// coefficients, at states where u, v and r are non-zero with both signs and
+// every cross term of D(nu) is large against the tolerance.
 TEST(VesselTest, CyberShip2MatchesHandDerivative) {
   const VesselModel v = MakeVesselModel("cybership2");
-  const double u = 0.3, sway = 0.05, r = -0.1, tu = 1.5, tr = 0.2;
   // M = [[m - X_udot, 0, 0], [0, m - Y_vdot, m x_g], [0, m x_g, I_z - N_rdot]].
   const double m = 23.8, xg = 0.046;
   Eigen::Matrix3d M;
   M << m + 2.0, 0, 0, 0, m + 10.0, m * xg, 0, m * xg, 1.76 + 1.0;
-  // Coriolis: c13 = m (x_g r + v) - Y_vdot v; c23 = (m - X_udot) u.
-  const double c13 = m * (xg * r + sway) + 10.0 * sway;
-  const double c23 = (m + 2.0) * u;
-  // Damping.
-  const double d11 = 0.7225 + 1.3274 * std::abs(u) + 5.8664 * u * u;
-  const double d22 = 0.8897 + 36.47 * std::abs(sway);
-  const double d23 = 7.25, d32 = -0.0313;
-  const double d33 = 1.9 + 0.75 * std::abs(r);
-  const Eigen::Vector3d n(-c13 * r + d11 * u, c23 * r + d22 * sway + d23 * r,
-                          c13 * u - c23 * sway + d32 * sway + d33 * r);
-  const Eigen::Vector3d expected = M.inverse() * (Eigen::Vector3d(tu, 0.0, tr) - n);
-  const Eigen::Vector3d d = VelocityDerivative<double>(v, Eigen::Vector3d(u, sway, r),
-                                                       Eigen::Vector2d(tu, tr),
-                                                       Eigen::Vector3d::Zero());
-  EXPECT_NEAR((d - expected).norm(), 0.0, 1e-12);
+  const double states[][5] = {
+      // u, v, r, tau_u, tau_r
+      {0.3, 0.05, -0.1, 1.5, 0.2},
+      {0.45, -0.12, 0.35, 2.0, 1.5},
+      {-0.2, 0.15, 0.25, -1.0, -0.7},
+      {-0.5, -0.08, -0.4, 0.5, 1.1},
+  };
+  for (const auto& st : states) {
+    const double u = st[0], sway = st[1], r = st[2], tu = st[3], tr = st[4];
+    const double au = std::abs(u), av = std::abs(sway), ar = std::abs(r);
+    // Coriolis: c13 = m (x_g r + v) - Y_vdot v; c23 = (m - X_udot) u.
+    const double c13 = m * (xg * r + sway) + 10.0 * sway;
+    const double c23 = (m + 2.0) * u;
+    // Damping, D = [[d11, 0, 0], [0, d22, d23], [0, d32, d33]].
+    const double d11 = 0.72253 + 1.32742 * au + 5.86643 * u * u;
+    const double d22 = 0.88965 + 36.47287 * av + 0.805 * ar;
+    const double d23 = 7.25 + 0.845 * av + 3.45 * ar;
+    const double d32 = -0.0313 - 3.95645 * av - 0.13 * ar;
+    const double d33 = 1.9 - 0.08 * av + 0.75 * ar;
+    const Eigen::Vector3d n(-c13 * r + d11 * u, c23 * r + d22 * sway + d23 * r,
+                            c13 * u - c23 * sway + d32 * sway + d33 * r);
+    const Eigen::Vector3d expected = M.inverse() * (Eigen::Vector3d(tu, 0.0, tr) - n);
+    const Eigen::Vector3d nu(u, sway, r);
+    const Eigen::Vector2d tau(tu, tr);
+    const Eigen::Vector3d d = VelocityDerivative<double>(v, nu, tau, Eigen::Vector3d::Zero());
+    SCOPED_TRACE(testing::Message() << "nu = " << nu.transpose());
+    EXPECT_NEAR((d - expected).norm(), 0.0, 1e-12);
+    // Each of the six cross terms moves the derivative by far more than the
+    // tolerance above, so the comparison checks every one of them.
+    for (double VesselModel::*coefficient :
+         {&VesselModel::Y_rv, &VesselModel::Y_vr, &VesselModel::Y_rr, &VesselModel::N_vv,
+          &VesselModel::N_rv, &VesselModel::N_vr}) {
+      VesselModel without = v;
+      without.*coefficient = 0.0;
+      const Eigen::Vector3d d0 =
+          VelocityDerivative<double>(without, nu, tau, Eigen::Vector3d::Zero());
+      EXPECT_GT((d - d0).norm(), 1e-4);
+    }
+  }
   EXPECT_DOUBLE_EQ(v.tau_max[0], 2.0);
   EXPECT_DOUBLE_EQ(v.tau_max[1], 1.5);
 }
