@@ -1,5 +1,7 @@
 // Each preset's dynamics against derivatives computed by hand from SPEC §4.
 #include <cmath>
+#include <iomanip>
+#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -80,6 +82,55 @@ TEST(VesselTest, CyberShip2MatchesHandDerivative) {
   }
   EXPECT_DOUBLE_EQ(v.tau_max[0], 2.0);
   EXPECT_DOUBLE_EQ(v.tau_max[1], 1.5);
+}
+
+// Runs the full model with tau held until nu settles (|nu_dot| below 1e-10);
+// returns false if it has not settled after max_s seconds.
+bool RunToSteadyState(const VesselModel& v, const Eigen::Vector2d& tau, double max_s,
+                      VesselState* s) {
+  const double h = 0.02;
+  for (double t = 0.0; t < max_s; t += h) {
+    *s = Rk4FullStep(v, *s, tau, Eigen::Vector3d::Zero(), Eigen::Vector2d::Zero(), h);
+    const Eigen::Vector3d nu_dot =
+        VelocityDerivative<double>(v, s->nu, tau, Eigen::Vector3d::Zero());
+    if (nu_dot.norm() < 1e-10) return true;
+  }
+  return false;
+}
+
+// Steady straight run at full thrust, then full yaw moment held: the
+// published model turns on a 1.203 m circle. The model without the six
+// sway/yaw cross terms gave 0.895 m, 26% tighter.
+TEST(VesselTest, CyberShip2SteadyTurningDiameterIsThePublishedOne) {
+  const VesselModel v = MakeVesselModel("cybership2");
+  VesselState s;
+  ASSERT_TRUE(RunToSteadyState(v, Eigen::Vector2d(2.0, 0.0), 300.0, &s));
+  // 0.72253 u + 1.32742 u^2 + 5.86643 u^3 = 2 N.
+  const double u_straight = s.nu(0);
+  EXPECT_NEAR(u_straight, 0.58, 0.01);
+  EXPECT_NEAR(s.nu(1), 0.0, 1e-12);
+  EXPECT_NEAR(s.nu(2), 0.0, 1e-12);
+  EXPECT_NEAR(EquilibriumInput(v, Eigen::Vector3d(u_straight, 0, 0))(0), 2.0, 1e-8);
+
+  // In the steady turn the v r Coriolis force outweighs the thrust and the hull
+  // backs while it spins (nu ~ (-0.28, -0.15, 0.53)); U counts the speed over
+  // ground in any direction.
+  ASSERT_TRUE(RunToSteadyState(v, Eigen::Vector2d(2.0, 1.5), 600.0, &s));
+  const double speed = s.nu.head<2>().norm();
+  const double diameter = 2.0 * speed / std::abs(s.nu(2));
+  EXPECT_NEAR(diameter, 1.20, 0.012);
+  EXPECT_GT(s.nu(2), 0.0);  // positive yaw moment turns to starboard
+  auto record = [](const char* key, double value) {
+    std::ostringstream text;
+    text << std::setprecision(9) << value;
+    RecordProperty(key, text.str());
+  };
+  record("straight_surge_m_s", u_straight);
+  record("turn_surge_m_s", s.nu(0));
+  record("turn_sway_m_s", s.nu(1));
+  record("turn_speed_m_s", speed);
+  record("turn_yaw_rate_rad_s", s.nu(2));
+  record("turning_diameter_m", diameter);
 }
 
 TEST(VesselTest, Rk4IsFourthOrderOnTheCyberShip) {
