@@ -72,8 +72,19 @@ TEST(LayerSolversTest, LowerReachesTheReferenceOptimumOnPaperProblems) {
 
 // The functor's flattened dynamics (monomials of nu, zero terms dropped)
 // give the cost of the vessel model's own RK4 (LowerCost) up to rounding, on
-// both presets, with and without prediction substeps.
+// both presets, with and without prediction substeps. The second problem
+// starts in a hard turn with sway and yaw rate of opposite signs and asks for
+// the opposite turn, so the sway/yaw cross terms of the CyberShip II damping
+// (|r| v, |v| r, |v| v and |r| r in both rows) are large and change sign.
 TEST(LayerSolversTest, LowerCostMatchesTheVesselModel) {
+  struct Case {
+    Eigen::Vector3d nu0, nu_ref, tau_d;
+    Eigen::Vector2d warm;
+  };
+  const Case cases[] = {
+      {{0.4, 0.05, -0.03}, {0.6, 0.0, 0.02}, {0.05, -0.02, 0.01}, {0.1, -0.1}},
+      {{0.5, -0.15, 0.4}, {0.3, 0.1, -0.3}, {-0.03, 0.04, -0.02}, {0.8, -1.0}},
+  };
   for (const std::string preset : {"paper", "cybership2"}) {
     Scenario s;
     s.vessel = preset;
@@ -82,16 +93,19 @@ TEST(LayerSolversTest, LowerCostMatchesTheVesselModel) {
     o.input_min = model.tau_min;
     o.input_max = model.tau_max;
     LowerLayerSolver solver(model, o);
-    LowerLayerProblem p;
-    p.nu0 = Eigen::Vector3d(0.4, 0.05, -0.03);
-    p.nu_ref.assign(o.np + 1, Eigen::Vector3d(0.6, 0.0, 0.02));
-    p.tau_eq = EquilibriumInput(model, p.nu_ref[1]);
-    p.tau_d = Eigen::Vector3d(0.05, -0.02, 0.01);
-    p.warm_start.assign(o.nc, Eigen::Vector2d(0.1, -0.1));
-    LowerLayerSolution sol;
-    solver.Solve(p, &sol);
-    ASSERT_NE(sol.status, SolveStatus::kFailure) << preset;
-    EXPECT_NEAR(sol.cost, LowerCost(model, o, p, sol.inputs), 1e-12 * (1.0 + sol.cost)) << preset;
+    for (const Case& c : cases) {
+      LowerLayerProblem p;
+      p.nu0 = c.nu0;
+      p.nu_ref.assign(o.np + 1, c.nu_ref);
+      p.tau_eq = EquilibriumInput(model, p.nu_ref[1]);
+      p.tau_d = c.tau_d;
+      p.warm_start.assign(o.nc, c.warm);
+      LowerLayerSolution sol;
+      solver.Solve(p, &sol);
+      SCOPED_TRACE(testing::Message() << preset << ", nu0 = " << c.nu0.transpose());
+      ASSERT_NE(sol.status, SolveStatus::kFailure);
+      EXPECT_NEAR(sol.cost, LowerCost(model, o, p, sol.inputs), 1e-12 * (1.0 + sol.cost));
+    }
   }
 }
 
