@@ -52,7 +52,8 @@ target_include_directories(usvdmpc_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(usvdmpc_testing PUBLIC usvdmpc::usvdmpc)
 target_compile_options(usvdmpc_testing PRIVATE ${USVDMPC_WARNINGS})
 
-add_executable(usvdmpc_cli cli/main.cc)
+file(GLOB USVDMPC_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cc)
+add_executable(usvdmpc_cli ${USVDMPC_CLI_SOURCES})
 set_target_properties(usvdmpc_cli PROPERTIES OUTPUT_NAME usvdmpc
                       RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 target_link_libraries(usvdmpc_cli PRIVATE usvdmpc::usvdmpc)

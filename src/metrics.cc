@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <numeric>
 
@@ -27,31 +28,93 @@ std::vector<std::vector<std::array<int, 2>>> CorruptedLinks(const Scenario& s) {
 
 std::optional<int> FirstInBand(const std::vector<double>& e, int from, double tolerance,
                                int hold) {
-  const int n = static_cast<int>(e.size());
-  // Forward scan: t is in band if e[t..t+hold-1] (clipped at the end) are all
-  // within tolerance.
-  for (int t = std::max(from, 0); t < n; ++t) {
-    const int last = std::min(n, t + hold);
-    bool ok = true;
-    for (int u = t; u < last && ok; ++u) ok = e[u] <= tolerance;
-    if (ok) return t;
+  const int64_t n = static_cast<int64_t>(e.size());
+  // t is in band if e[t .. t+hold-1] (cut at the end) are all within
+  // tolerance. One pass: `run` counts the in-band steps ending at u.
+  int64_t run = 0;
+  for (int64_t u = std::max<int64_t>(from, 0); u < n; ++u) {
+    if (!(e[u] <= tolerance)) {
+      run = 0;
+      continue;
+    }
+    ++run;
+    if (run >= hold) return static_cast<int>(u - run + 1);
   }
+  // A run that reaches the last step counts as in band "to the end".
+  if (run > 0) return static_cast<int>(n - run);
   return std::nullopt;
 }
+
+int TrialMetrics::longest_excursion() const {
+  int longest = 0;
+  for (const Excursion& x : excursions) {
+    if (x.length) longest = std::max(longest, *x.length);
+  }
+  return longest;
+}
+
+bool TrialMetrics::unrecovered() const {
+  return std::any_of(excursions.begin(), excursions.end(),
+                     [](const Excursion& x) { return !x.length; });
+}
+
+namespace {
+
+bool OutOfBand(double e, double tolerance) { return !(e <= tolerance); }
+
+// Excursions after the converged step t_c (SPEC §11).
+std::vector<Excursion> FindExcursions(const std::vector<double>& e, int converged,
+                                      const SuccessConfig& c) {
+  std::vector<Excursion> out;
+  const int n = static_cast<int>(e.size());
+  int t = converged + 1;
+  while (t < n) {
+    if (!OutOfBand(e[t], c.tolerance)) {
+      ++t;
+      continue;
+    }
+    Excursion x;
+    x.start = t;
+    const std::optional<int> back = FirstInBand(e, t, c.tolerance, c.hold);
+    const int stop = back ? *back : n;
+    if (back) x.length = *back - t;
+    for (int u = t; u < stop; ++u) x.peak_formation_error = std::max(x.peak_formation_error, e[u]);
+    out.push_back(x);
+    t = stop;
+  }
+  return out;
+}
+
+}  // namespace
 
 TrialMetrics ComputeTrialMetrics(const Scenario& s,
                                  const std::vector<double>& e,
                                  const std::vector<Declaration>& declarations,
                                  bool diverged) {
+  TrialOutcome outcome;
+  outcome.formation_error = &e;
+  outcome.declarations = &declarations;
+  outcome.diverged = diverged;
+  return ComputeTrialMetrics(s, outcome);
+}
+
+TrialMetrics ComputeTrialMetrics(const Scenario& s, const TrialOutcome& outcome) {
+  const std::vector<double>& e = *outcome.formation_error;
+  const std::vector<Declaration>& declarations = *outcome.declarations;
   const SuccessConfig& c = s.success;
   TrialMetrics m;
-  m.diverged = diverged;
+  m.isolated_vessels = outcome.isolated_vessels;
   m.post_verification = FeaturesOf(s.algorithm).post_verification;
   const int n = static_cast<int>(e.size());
+  // Divergence is never a number that passes a test: a non-finite E anywhere
+  // in the series counts, whatever the caller saw.
+  m.diverged = outcome.diverged ||
+               std::any_of(e.begin(), e.end(), [](double x) { return !std::isfinite(x); });
   m.final_formation_error = n > 0 ? e.back() : std::numeric_limits<double>::quiet_NaN();
   m.converged_step = FirstInBand(e, 0, c.tolerance, c.hold);
   if (m.converged_step) {
     m.peak_formation_error = *std::max_element(e.begin() + *m.converged_step, e.end());
+    m.excursions = FindExcursions(e, *m.converged_step, c);
   }
   double sum_sq = 0.0;
   int count = 0;
@@ -64,10 +127,8 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s,
 
   const auto corrupted = CorruptedLinks(s);
   std::vector<bool> explained(declarations.size(), false);
-  bool all_recovered = true;
   for (size_t fi = 0; fi < s.faults.size(); ++fi) {
     const FaultConfig& f = s.faults[fi];
-    const int window_end = f.end + c.recover_within;  // exclusive
     FaultMetrics fm;
     if (f.start >= n) {
       // Never injected (a shortened run): neither detected nor missed.
@@ -75,35 +136,51 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s,
       m.faults.push_back(fm);
       continue;
     }
+    // A = [start, end) and W = [start, end + recover_within), cut at n.
+    const int64_t window_end = std::min<int64_t>(int64_t{f.end} + c.recover_within, n);
+    const int64_t late_end = int64_t{f.end} + c.recover_within;  // declarations: any step
+    std::optional<int> first_active, first_late;
     for (size_t di = 0; di < declarations.size(); ++di) {
       const Declaration& d = declarations[di];
-      if (d.step < f.start || d.step >= window_end) continue;
+      if (d.step < f.start || d.step >= late_end) continue;
       const bool on_corrupted =
           std::any_of(corrupted[fi].begin(), corrupted[fi].end(), [&](const auto& l) {
             return l[0] == d.sender && l[1] == d.receiver;
           });
       if (!on_corrupted) continue;
       explained[di] = true;
-      if (!fm.detected) {
-        fm.detected = true;
-        fm.detection_delay = d.step - f.start;
+      std::optional<int>& first = d.step < f.end ? first_active : first_late;
+      if (!first || d.step < *first) first = d.step;
+    }
+    if (first_active) {
+      fm.detected = true;
+      fm.detection_delay = *first_active - f.start;
+    } else if (first_late) {
+      fm.detected_late = true;
+      fm.late_after_end = *first_late - f.end;
+    }
+    for (int64_t t = f.start; t < window_end; ++t) {
+      fm.peak_formation_error = std::max(fm.peak_formation_error, e[t]);
+      if (OutOfBand(e[t], c.tolerance)) {
+        ++fm.out_of_band_steps;
+        if (!fm.onset) fm.onset = static_cast<int>(t);
       }
     }
-    if (const auto back = FirstInBand(e, f.start, c.tolerance, c.hold)) {
-      fm.recovery_steps = *back - f.start;
-    }
-    for (int t = std::max(f.start, 0); t < std::min(window_end, n); ++t) {
-      fm.peak_formation_error = std::max(fm.peak_formation_error, e[t]);
-    }
-    if (!fm.recovery_steps || *fm.recovery_steps > c.recover_within) {
-      all_recovered = false;
+    if (!fm.onset) {
+      fm.recovery_steps = 0;
+    } else if (!OutOfBand(e[window_end - 1], c.tolerance)) {
+      // The first step after the last out-of-band step of W.
+      int64_t last_out = window_end - 1;
+      while (!OutOfBand(e[last_out], c.tolerance)) --last_out;
+      fm.recovery_steps = static_cast<int>(last_out + 1 - f.start);
     }
     m.faults.push_back(fm);
   }
   m.false_alarms = static_cast<int>(std::count(explained.begin(), explained.end(), false));
 
-  m.success = !diverged && n == s.steps && m.converged_step &&
-              *m.converged_step <= c.settle_within && all_recovered &&
+  const bool excursions_ok = !m.unrecovered() && m.longest_excursion() <= c.recover_within;
+  m.success = !m.diverged && n == s.steps && m.converged_step &&
+              *m.converged_step <= c.settle_within && excursions_ok &&
               m.final_formation_error <= c.tolerance;
   return m;
 }

@@ -30,6 +30,7 @@ json EventJson(const Event& e) {
     j["sender"] = e.sender;
     j["receiver"] = e.receiver;
     j["residual"] = Number(e.residual);
+    j["statistic"] = Number(e.statistic);
   } else if (e.type == EventType::kBackupActivated) {
     j["sender"] = e.sender;
     j["receiver"] = e.receiver;
@@ -46,6 +47,7 @@ json EventJson(const Event& e) {
 
 json LayerSolveJson(const LayerSolveRecord& r) {
   const SampleSummary s = Summarize(r.solve_us);
+  const SampleSummary cpu = Summarize(r.batch_cpu_us_per_solve);
   const double count = static_cast<double>(r.solve_us.size());
   return {{"count", s.count},
           {"mean_us", Number(s.mean)},
@@ -53,6 +55,19 @@ json LayerSolveJson(const LayerSolveRecord& r) {
           {"p95_us", Number(s.p95)},
           {"p99_us", Number(s.p99)},
           {"max_us", Number(s.max)},
+          // The thread's CPU time per solve, averaged over each batch (one
+          // layer, one step): preemption cannot inflate it.
+          {"cpu_us_per_solve",
+           {{"batches", cpu.count},
+            {"mean", Number(cpu.mean)},
+            {"p50", Number(cpu.p50)},
+            {"p95", Number(cpu.p95)},
+            {"p99", Number(cpu.p99)},
+            {"max", Number(cpu.max)}}},
+          {"cpu_us", Number(r.cpu_us)},
+          {"wall_us", Number(r.wall_us)},
+          {"preempted_fraction", Number(r.wall_us > 0 ? std::max(0.0, r.wall_us - r.cpu_us) / r.wall_us
+                                                      : std::nan(""))},
           {"mean_iterations", Number(count > 0 ? static_cast<double>(r.iterations) / count
                                                  : std::nan(""))},
           {"failures", r.failures},
@@ -60,32 +75,53 @@ json LayerSolveJson(const LayerSolveRecord& r) {
 }
 
 json TrialMetricsJson(const TrialMetrics& m) {
+  const bool pv = m.post_verification;
   json faults = json::array();
   for (const FaultMetrics& f : m.faults) {
     if (!f.in_run) {
+      // Never injected: neither detected nor missed.
       faults.push_back({{"detected", nullptr},
                         {"detection_delay", nullptr},
+                        {"detected_late", nullptr},
+                        {"late_after_end", nullptr},
+                        {"onset", nullptr},
                         {"recovery_steps", nullptr},
+                        {"out_of_band_steps", nullptr},
                         {"peak_formation_error", nullptr}});
       continue;
     }
-    faults.push_back({{"detected", m.post_verification ? json(f.detected) : json(nullptr)},
+    faults.push_back({{"detected", pv ? json(f.detected) : json(nullptr)},
                       {"detection_delay", Optional(f.detection_delay)},
+                      {"detected_late", pv ? json(f.detected_late) : json(nullptr)},
+                      {"late_after_end", Optional(f.late_after_end)},
+                      {"onset", Optional(f.onset)},
                       {"recovery_steps", Optional(f.recovery_steps)},
+                      {"out_of_band_steps", f.out_of_band_steps},
                       {"peak_formation_error", Number(f.peak_formation_error)}});
+  }
+  json excursions = json::array();
+  for (const Excursion& x : m.excursions) {
+    excursions.push_back({{"start", x.start},
+                          {"length", Optional(x.length)},
+                          {"peak_formation_error", Number(x.peak_formation_error)}});
   }
   return {{"converged_step", Optional(m.converged_step)},
           {"final_formation_error", Number(m.final_formation_error)},
           {"peak_formation_error", m.peak_formation_error ? Number(*m.peak_formation_error)
                                                           : json(nullptr)},
           {"rms_formation_error", Number(m.rms_formation_error)},
+          {"excursions", excursions},
+          {"longest_excursion", m.longest_excursion()},
+          {"unrecovered", m.unrecovered()},
           {"false_alarms", m.false_alarms},
+          {"isolated_vessels", m.isolated_vessels},
           {"diverged", m.diverged},
           {"success", m.success},
+          {"post_verification", pv},
           {"faults", faults}};
 }
 
-json RunToJson(const Scenario& scenario, const TrialResult& r) {
+json RunToJson(const Scenario& scenario, const TrialOptions& options, const TrialResult& r) {
   json vessels = json::array();
   for (size_t i = 0; i < r.vessels.size(); ++i) {
     const VesselTrace& tr = r.vessels[i];
@@ -118,7 +154,9 @@ json RunToJson(const Scenario& scenario, const TrialResult& r) {
   for (const Event& e : r.events) events.push_back(EventJson(e));
   json upper = LayerSolveJson(r.upper);
   upper["max_terminal_residual"] = Number(r.upper.max_terminal_residual);
-  return {{"schema", "usvdmpc.run/1"},
+  return {{"schema", "usvdmpc.run/2"},
+          {"seed", options.seed},
+          {"trial", options.trial_index},
           {"scenario", ScenarioToJson(scenario)},
           {"dt", scenario.dt},
           {"steps", scenario.steps},
@@ -153,21 +191,38 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
   for (size_t i = 0; i < m.faults.size(); ++i) {
     const FaultMetrics& f = m.faults[i];
     if (!f.in_run) continue;
-    std::string detected = !m.post_verification ? "n/a"
-                           : f.detected ? "after " + std::to_string(*f.detection_delay) + " steps"
-                                        : "no";
-    std::string recovered =
-        f.recovery_steps ? std::to_string(*f.recovery_steps) + " steps" : "never";
-    std::snprintf(buf, sizeof buf,
-                  "  fault %zu (%s, steps %d-%d): detected %s, recovered %s, peak %.3g L\n", i,
-                  ToString(s.faults[i].type), s.faults[i].start, s.faults[i].end,
-                  detected.c_str(), recovered.c_str(), f.peak_formation_error);
+    std::string detected = "n/a";
+    if (m.post_verification) {
+      detected = f.detected        ? "after " + std::to_string(*f.detection_delay) + " steps"
+                 : f.detected_late ? "only late (" + std::to_string(*f.late_after_end) +
+                                         " steps after its end)"
+                                   : "no";
+    }
+    std::string band = "E stayed in band";
+    if (f.onset) {
+      band = "E out of band from step " + std::to_string(*f.onset) + " (" +
+             std::to_string(f.out_of_band_steps) + " steps), " +
+             (f.recovery_steps ? "recovered " + std::to_string(*f.recovery_steps) +
+                                     " steps after the start"
+                               : std::string("not recovered"));
+    }
+    std::snprintf(buf, sizeof buf, "  fault %zu (%s, steps %d-%d): detected %s; %s; peak %.3g L\n",
+                  i, ToString(s.faults[i].type), s.faults[i].start, s.faults[i].end,
+                  detected.c_str(), band.c_str(), f.peak_formation_error);
+    out << buf;
+  }
+  if (!m.excursions.empty()) {
+    std::snprintf(buf, sizeof buf, "  %zu excursion(s) after convergence, longest %d steps%s\n",
+                  m.excursions.size(), m.longest_excursion(),
+                  m.unrecovered() ? ", one still open at the end" : "");
     out << buf;
   }
   for (const Event& e : r.events) {
     if (e.type == EventType::kLinkDeclaredFailed) {
-      std::snprintf(buf, sizeof buf, "  step %d: link %d->%d declared failed (r = %.3g)\n",
-                    e.step, e.sender, e.receiver, e.residual);
+      std::snprintf(buf, sizeof buf,
+                    "  step %d: link %d->%d declared failed (r = %.3g, %s statistic %.3g)\n",
+                    e.step, e.sender, e.receiver, e.residual, ToString(s.pv.detector),
+                    e.statistic);
       out << buf;
     } else if (e.type == EventType::kBackupActivated) {
       std::snprintf(buf, sizeof buf, "  step %d: backup %d->%d activated\n", e.step, e.sender,
@@ -178,8 +233,8 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
       out << buf;
     }
   }
-  std::snprintf(buf, sizeof buf, "  false alarms %d; success %s\n", m.false_alarms,
-                m.success ? "yes" : "no");
+  std::snprintf(buf, sizeof buf, "  false alarms %d; isolated vessels %d; success %s\n",
+                m.false_alarms, m.isolated_vessels, m.success ? "yes" : "no");
   out << buf;
   for (const auto& [name, rec] : {std::pair<const char*, const LayerSolveRecord*>{"upper", &r.upper},
                                   {"lower", &r.lower}}) {

@@ -61,6 +61,10 @@ const char* ToString(DetectorKind d) {
   switch (d) {
     case DetectorKind::kThreshold:
       return "threshold";
+    case DetectorKind::kCusum:
+      return "cusum";
+    case DetectorKind::kWindow:
+      return "window";
   }
   return "unknown";
 }

@@ -1,5 +1,6 @@
 #include "usvdmpc/scenario_io.h"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -15,6 +16,7 @@
 #include <initializer_list>
 #include <iterator>
 #include <limits>
+#include <optional>
 #include <set>
 #include <string>
 #include <utility>
@@ -33,6 +35,7 @@ constexpr int kMaxSteps = 100000;
 constexpr int kMaxHorizon = 50;
 constexpr int kMaxControlHorizon = 20;
 constexpr int kMaxVessels = 64;
+constexpr int kMaxDetectorWindow = 1000;
 // Largest list index a path may name (faults[k] and friends); a typo such as
 // faults[100000000] would otherwise allocate that many elements.
 constexpr std::size_t kMaxPathIndex = 9999;
@@ -132,7 +135,8 @@ class ScenarioParser {
                                                                   LowerReference::kPlan};
   static constexpr std::array<ResidualComponents, 2> kResiduals{ResidualComponents::kXY,
                                                                 ResidualComponents::kY};
-  static constexpr std::array<DetectorKind, 1> kDetectors{DetectorKind::kThreshold};
+  static constexpr std::array<DetectorKind, 3> kDetectors{
+      DetectorKind::kThreshold, DetectorKind::kCusum, DetectorKind::kWindow};
   static constexpr std::array<FaultType, 7> kFaultTypes{
       FaultType::kBias, FaultType::kRamp,     FaultType::kNoise,      FaultType::kReplay,
       FaultType::kDrop, FaultType::kActuator, FaultType::kCompromised};
@@ -530,13 +534,30 @@ class ScenarioParser {
   }
 
   void ParsePv(const json& v, PvConfig* pv) const {
-    CheckKeys(v, "pv", {"sigma", "gain", "residual", "detector", "drop_timeout"});
+    CheckKeys(v, "pv",
+              {"sigma", "gain", "residual", "detector", "drop_timeout", "cusum", "window"});
     if (const json* x = Find(v, "sigma")) pv->sigma = Positive(*x, "pv.sigma");
     if (const json* x = Find(v, "gain")) pv->gain = NonNegative(*x, "pv.gain");
     if (const json* x = Find(v, "residual")) pv->residual = Enum(*x, "pv.residual", kResiduals);
     if (const json* x = Find(v, "detector")) pv->detector = Enum(*x, "pv.detector", kDetectors);
     if (const json* x = Find(v, "drop_timeout")) {
       pv->drop_timeout = Integer(*x, "pv.drop_timeout", 1, std::numeric_limits<int>::max());
+    }
+    if (const json* c = Find(v, "cusum")) {
+      CheckKeys(*c, "pv.cusum", {"drift", "threshold"});
+      if (const json* x = Find(*c, "drift")) pv->cusum.drift = NonNegative(*x, "pv.cusum.drift");
+      if (const json* x = Find(*c, "threshold")) {
+        pv->cusum.threshold = Positive(*x, "pv.cusum.threshold");
+      }
+    }
+    if (const json* w = Find(v, "window")) {
+      CheckKeys(*w, "pv.window", {"length", "threshold"});
+      if (const json* x = Find(*w, "length")) {
+        pv->window.length = Integer(*x, "pv.window.length", 1, kMaxDetectorWindow);
+      }
+      if (const json* x = Find(*w, "threshold")) {
+        pv->window.threshold = Positive(*x, "pv.window.threshold");
+      }
     }
   }
 
@@ -1010,7 +1031,9 @@ json ScenarioToJson(const Scenario& s) {
                {"gain", s.pv.gain},
                {"residual", ToString(s.pv.residual)},
                {"detector", ToString(s.pv.detector)},
-               {"drop_timeout", s.pv.drop_timeout}};
+               {"drop_timeout", s.pv.drop_timeout},
+               {"cusum", {{"drift", s.pv.cusum.drift}, {"threshold", s.pv.cusum.threshold}}},
+               {"window", {{"length", s.pv.window.length}, {"threshold", s.pv.window.threshold}}}};
   const DisturbanceConfig& d = s.disturbance;
   doc["disturbance"] = {
       {"current", {{"speed", d.current.speed}, {"direction", d.current.direction}}},
@@ -1138,8 +1161,73 @@ Scenario LoadScenario(const std::string& file, const std::vector<std::string>& s
   return ScenarioFromJson(doc, file);
 }
 
+namespace {
+
+// The identity of an existing file, or nothing.
+std::optional<std::pair<dev_t, ino_t>> FileId(const std::string& path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return std::nullopt;
+  return std::pair{st.st_dev, st.st_ino};
+}
+
+// An existing path that is not a regular file (directory, device, fifo,
+// socket), described; "" otherwise.
+std::string NotRegular(const std::string& path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return "";
+  if (S_ISREG(st.st_mode)) return "";
+  if (S_ISDIR(st.st_mode)) return "it is a directory";
+  if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode)) return "it is a device";
+  return "it is not a regular file";
+}
+
+}  // namespace
+
+void CheckOutputFiles(const std::vector<std::string>& outputs,
+                      const std::vector<std::string>& inputs) {
+  namespace fs = std::filesystem;
+  std::vector<std::pair<std::string, std::string>> seen;  // output, its normal path
+  for (const std::string& out : outputs) {
+    if (out.empty() || out == "-") continue;
+    const std::string why = NotRegular(out);
+    if (!why.empty()) throw InputError(out, "", "cannot write an output here: " + why);
+    std::error_code ec;
+    const fs::path absolute = fs::absolute(out, ec);
+    const fs::path dir = absolute.parent_path();
+    if (!fs::is_directory(dir, ec)) {
+      throw InputError(out, "", "cannot write an output here: no such directory " + dir.string());
+    }
+    if (::access(dir.c_str(), W_OK | X_OK) != 0) {
+      throw InputError(out, "", "cannot write an output here: " + dir.string() + ": " +
+                                    std::strerror(errno));
+    }
+    if (fs::exists(absolute, ec) && ::access(absolute.c_str(), W_OK) != 0) {
+      throw InputError(out, "", std::string("cannot write an output here: ") + std::strerror(errno));
+    }
+    const std::string normal = fs::weakly_canonical(absolute, ec).string();
+    const auto id = FileId(out);
+    for (const std::string& in : inputs) {
+      if (in.empty() || in == "-") continue;
+      const auto in_id = FileId(in);
+      const bool same = (id && in_id && *id == *in_id) ||
+                        fs::weakly_canonical(fs::absolute(in, ec), ec).string() == normal;
+      if (same) throw InputError(out, "", "is also an input (" + in + "): it would be overwritten");
+    }
+    for (const auto& [other, other_normal] : seen) {
+      if (other_normal == normal || (id && FileId(other) == id)) {
+        throw InputError(out, "", "is also given as another output (" + other + ")");
+      }
+    }
+    seen.emplace_back(out, normal);
+  }
+}
+
 void WriteFileAtomically(const std::string& file,
                          const std::function<void(std::ostream&)>& write) {
+  // Only ever a regular file the tool creates or replaces.
+  if (const std::string why = NotRegular(file); !why.empty()) {
+    throw std::runtime_error("cannot write " + file + ": " + why);
+  }
   const std::string temp = file + ".tmp." + std::to_string(::getpid());
   {
     std::ofstream out(temp, std::ios::binary | std::ios::trunc);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "usvdmpc/clock.h"
 #include "usvdmpc/geometry.h"
 #include "usvdmpc/network.h"
 #include "usvdmpc/plant.h"
@@ -115,8 +116,21 @@ struct FleetSimulation::Impl {
     }
   }
 
+  // A batch of one layer's solves: its CPU and wall time (clock.h).
+  struct BatchClock {
+    double cpu0 = ThreadCpuMicroseconds(), wall0 = WallMicroseconds();
+    void Stop(int solves, LayerSolveRecord* rec) const {
+      const double cpu = ThreadCpuMicroseconds() - cpu0, wall = WallMicroseconds() - wall0;
+      rec->cpu_us += cpu;
+      rec->wall_us += wall;
+      rec->batch_cpu_us_per_solve.push_back(cpu / solves);
+      rec->batch_preempted_us.push_back(std::max(0.0, wall - cpu));
+    }
+  };
+
   // SPEC §6.2 steps 3-5 for every vessel.
   void PlanAll() {
+    const BatchClock clock;
     for (int i = 0; i < n; ++i) {
       const UpperLayerSolution& u =
           fleet[i].Plan(t, plant.state(i).pose, upper_solver, options.observe_upper);
@@ -124,6 +138,7 @@ struct FleetSimulation::Impl {
       result.upper.max_terminal_residual =
           std::max(result.upper.max_terminal_residual, u.terminal_residual);
     }
+    clock.Stop(n, &result.upper);
   }
 
   // Step 6: delivery through the network, verification on receipt, then
@@ -144,23 +159,27 @@ struct FleetSimulation::Impl {
     }
   }
 
-  // Step 7: the lower layer and the plant, to t+1.
-  void ControlAndMove(int i) {
-    const double scale = plant.ActuatorScale(i, t);
+  // Step 7: the lower layer and the plant, to t+1, one lower period q at a
+  // time: every vessel's solve (a timed batch), then every hull moves.
+  void ControlAndMove() {
     const double h = context.lower.dt_s;
-    Eigen::Vector2d first_tau = Eigen::Vector2d::Zero();
     for (int q = 0; q < s.lower.substeps; ++q) {
-      const LowerLayerSolution& l =
-          fleet[i].Control(t, q, plant.lower_velocity(i), lower_solver, options.observe_lower);
-      RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower);
-      const Eigen::Vector2d tau = scale * l.first_input();
-      if (q == 0) first_tau = tau;
-      plant.ApplyThrust(i, tau, h);
+      const BatchClock clock;
+      for (int i = 0; i < n; ++i) {
+        const LowerLayerSolution& l =
+            fleet[i].Control(t, q, plant.lower_velocity(i), lower_solver, options.observe_lower);
+        RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower);
+      }
+      clock.Stop(n, &result.lower);
+      for (int i = 0; i < n; ++i) {
+        const Eigen::Vector2d tau = plant.ActuatorScale(i, t) * fleet[i].thrust();
+        if (q == 0 && options.record_trace) result.vessels[i].lower_input.push_back(tau);
+        plant.ApplyThrust(i, tau, h);
+      }
     }
-    if (options.record_trace) result.vessels[i].lower_input.push_back(first_tau);
     if (s.plant == PlantMode::kKinematic) {
       // Ideal inner loop: the upper layer's own prediction map (SPEC §4).
-      plant.ApplyCommand(i, scale * fleet[i].command());
+      for (int i = 0; i < n; ++i) plant.ApplyCommand(i, plant.ActuatorScale(i, t) * fleet[i].command());
     }
   }
 
@@ -172,8 +191,10 @@ struct FleetSimulation::Impl {
     for (int i = 0; i < n; ++i) {
       const VesselState& v = plant.state(i);
       const Eigen::Vector2d p = v.pose.head<2>();
-      finite = finite && v.pose.allFinite() && v.nu.allFinite();
-      formation = std::max(formation, (p - (ref + context.slot_world[i])).norm());
+      // std::max would drop a NaN: every term is checked (SPEC §11).
+      const double slot_error = (p - (ref + context.slot_world[i])).norm();
+      finite = finite && v.pose.allFinite() && v.nu.allFinite() && std::isfinite(slot_error);
+      formation = std::max(formation, slot_error);
       if (i > 0) {
         const Eigen::Vector2d rel = p - leader;
         shape = std::max(shape, (rel - (context.slot_world[i] - context.slot_world[0])).norm());
@@ -232,8 +253,8 @@ struct FleetSimulation::Impl {
         tr.residuals.push_back(std::move(step_residuals[i]));
         tr.lower_output.push_back(plant.lower_velocity(i));
       }
-      ControlAndMove(i);
     }
+    ControlAndMove();
     plant.AdvanceGusts(t);
     ++t;
     result.steps_run = t;
@@ -247,7 +268,12 @@ struct FleetSimulation::Impl {
         declarations.push_back({e.step, e.sender, e.receiver});
       }
     }
-    result.metrics = ComputeTrialMetrics(s, result.formation_error, declarations, diverged);
+    TrialOutcome outcome;
+    outcome.formation_error = &result.formation_error;
+    outcome.declarations = &declarations;
+    outcome.diverged = diverged;
+    for (int i = 1; i < n; ++i) outcome.isolated_vessels += fleet[i].HasHealthySender() ? 0 : 1;
+    result.metrics = ComputeTrialMetrics(s, outcome);
     return std::move(result);
   }
 };

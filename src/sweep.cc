@@ -1,27 +1,17 @@
 #include "usvdmpc/sweep.h"
 
-#include <omp.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cerrno>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <map>
-#include <memory>
-#include <numeric>
-#include <sstream>
 #include <stdexcept>
 #include <utility>
 
-#include "usvdmpc/build_info.h"
 #include "usvdmpc/rng.h"
-#include "usvdmpc/run_output.h"
 #include "usvdmpc/scenario_io.h"
 
 namespace usvdmpc {
@@ -36,8 +26,8 @@ constexpr int kMaxTrialsPerCell = 10'000'000;
 constexpr long long kMaxCells = 1'000'000;
 constexpr long long kMaxTotalTrials = 100'000'000;
 
-const char* const kSweepKeys[] = {"scenario", "seed", "trials",     "grid",
-                                  "random",   "name", "description"};
+const char* const kSweepKeys[] = {"scenario", "seed", "trials",     "grid", "random",
+                                  "stop",     "name", "description"};
 
 // grid["pv.sigma"]: the scenario path is quoted because it has dots itself.
 std::string Key(const std::string& section, const std::string& path) {
@@ -47,38 +37,33 @@ std::string Index(const std::string& path, size_t i) {
   return path + "[" + std::to_string(i) + "]";
 }
 
-// JSON has no NaN or infinity (SPEC §13): they are written as null.
-json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
-
-json Interval(const std::array<double, 2>& ci) {
-  if (!std::isfinite(ci[0]) || !std::isfinite(ci[1])) return nullptr;
-  return json::array({ci[0], ci[1]});
-}
-
-// A rate x / n with its Wilson interval; both null when n = 0.
-json Rate(long long x, long long n) {
-  return n > 0 ? json(static_cast<double>(x) / static_cast<double>(n)) : json(nullptr);
-}
-json RateInterval(long long x, long long n) {
-  return n > 0 ? Interval(WilsonInterval(x, n)) : json(nullptr);
-}
-
-// {mean, p50, p95, max} of a sample (nulls when empty).
-json Stats(const std::vector<double>& samples) {
-  const SampleSummary s = Summarize(samples);
-  return {{"mean", Number(s.mean)},
-          {"p50", Number(s.p50)},
-          {"p95", Number(s.p95)},
-          {"max", Number(s.max)}};
-}
-
-json HistogramJson(const LogHistogram& h) {
-  return {{"count", h.count()},
-          {"mean", Number(h.mean())},
-          {"p50", Number(h.Percentile(0.50))},
-          {"p95", Number(h.Percentile(0.95))},
-          {"p99", Number(h.Percentile(0.99))},
-          {"max", Number(h.max())}};
+// The value at a scenario path ("pv.sigma", "faults[0].start") of a
+// document, or null where the document has none.
+json ValueAtPath(const json& doc, const std::string& path) {
+  const json* node = &doc;
+  size_t i = 0;
+  while (i < path.size()) {
+    if (path[i] == '.') {
+      ++i;
+      continue;
+    }
+    if (path[i] == '[') {
+      const size_t close = path.find(']', i);
+      if (close == std::string::npos || !node->is_array()) return nullptr;
+      const size_t k = std::stoul(path.substr(i + 1, close - i - 1));
+      if (k >= node->size()) return nullptr;
+      node = &(*node)[k];
+      i = close + 1;
+      continue;
+    }
+    size_t end = i;
+    while (end < path.size() && path[end] != '.' && path[end] != '[') ++end;
+    const std::string key = path.substr(i, end - i);
+    if (!node->is_object() || !node->contains(key)) return nullptr;
+    node = &(*node)[key];
+    i = end;
+  }
+  return *node;
 }
 
 std::string DrawKindName(DrawKind kind) {
@@ -111,27 +96,28 @@ bool FaultIndexOf(const std::string& path, size_t* j) {
   return true;
 }
 
-// The index of each grid axis's value in `cell` (last axis fastest).
-std::vector<size_t> CellCoordinates(const SweepSpec& spec, long long cell) {
-  std::vector<size_t> coordinates(spec.grid.size(), 0);
-  for (size_t a = spec.grid.size(); a-- > 0;) {
-    const long long size = static_cast<long long>(spec.grid[a].values.size());
-    coordinates[a] = static_cast<size_t>(cell % size);
-    cell /= size;
-  }
-  return coordinates;
+// The location of the grid key: grid["…"] for one grid, grid[i]["…"] for a list.
+std::string GridKey(const SweepSpec& spec, size_t grid, const std::string& path) {
+  return Key(spec.grid_is_list ? "grid[" + std::to_string(grid) + "]" : "grid", path);
 }
 
 // Whether draw `d` applies in a cell (the faults rule of sweep.h).
-bool DrawApplies(const SweepSpec& spec, const std::vector<size_t>& coordinates, const DrawSpec& d) {
+bool DrawApplies(const SweepSpec& spec, const CellLocation& at, const DrawSpec& d) {
   size_t fault = 0;
   if (!FaultIndexOf(d.path, &fault)) return true;
-  for (size_t a = 0; a < spec.grid.size(); ++a) {
-    if (spec.grid[a].path != "faults") continue;
-    const json& faults = spec.grid[a].values[coordinates[a]];
+  const SubGrid& g = spec.grids[at.grid];
+  for (size_t a = 0; a < g.axes.size(); ++a) {
+    if (g.axes[a].path != "faults") continue;
+    const json& faults = g.axes[a].values[at.coordinates[a]];
     if (faults.is_array() && faults.size() <= fault) return false;
   }
   return true;
+}
+
+// The middle of [lo, hi] without overflow for any int64 bounds.
+int64_t Midpoint(int64_t lo, int64_t hi) {
+  const uint64_t span = static_cast<uint64_t>(hi) - static_cast<uint64_t>(lo);
+  return static_cast<int64_t>(static_cast<uint64_t>(lo) + span / 2);
 }
 
 // The value a draw takes for validation when it is not the one being
@@ -139,9 +125,9 @@ bool DrawApplies(const SweepSpec& spec, const std::vector<size_t>& coordinates, 
 json TypicalValue(const DrawSpec& d) {
   switch (d.kind) {
     case DrawKind::kUniform:
-      return 0.5 * (d.a + d.b);
+      return 0.5 * d.a + 0.5 * d.b;
     case DrawKind::kUniformInt:
-      return d.lo + (d.hi - d.lo) / 2;
+      return Midpoint(d.lo, d.hi);
     case DrawKind::kNormal:
       return d.a;
     case DrawKind::kChoice:
@@ -197,7 +183,8 @@ class SweepParser {
       if (std::find(std::begin(kSweepKeys), std::end(kSweepKeys), item.key()) ==
           std::end(kSweepKeys)) {
         Fail(item.key(),
-             "unknown key (a sweep has scenario, seed, trials, grid, random, name, description)");
+             "unknown key (a sweep has scenario, seed, trials, grid, random, stop, name, "
+             "description)");
       }
     }
     SweepSpec spec;
@@ -211,19 +198,28 @@ class SweepParser {
     spec.seed = Seed(doc["seed"]);
     spec.trials = Trials(doc["trials"]);
     ParseBase(doc["scenario"], &spec);
-    if (doc.contains("grid")) ParseGrid(doc["grid"], &spec);
+    if (doc.contains("grid")) {
+      ParseGrid(doc["grid"], &spec);
+    } else {
+      spec.grids.emplace_back();  // one cell: the base itself
+    }
     if (doc.contains("random")) ParseRandom(doc["random"], &spec);
-    long long cells = 1;
-    for (const GridAxis& axis : spec.grid) {
-      cells *= static_cast<long long>(axis.values.size());
-      if (cells > kMaxCells) {
-        Fail("grid", "more than " + std::to_string(kMaxCells) + " cells");
+    if (doc.contains("stop")) spec.stop = ParseStop(doc["stop"], spec.trials);
+    long long cells = 0;
+    for (SubGrid& g : spec.grids) {
+      g.cells = 1;
+      for (const GridAxis& axis : g.axes) {
+        g.cells *= static_cast<long long>(axis.values.size());
+        if (g.cells > kMaxCells) break;
       }
+      cells += g.cells;
+      if (cells > kMaxCells) Fail("grid", "more than " + std::to_string(kMaxCells) + " cells");
     }
     if (cells * spec.trials > kMaxTotalTrials) {
       Fail("trials", std::to_string(cells) + " cells x " + std::to_string(spec.trials) +
                          " trials is more than " + std::to_string(kMaxTotalTrials));
     }
+    FillParamDefaults(&spec);
     return spec;
   }
 
@@ -276,10 +272,30 @@ class SweepParser {
     if (!IsValidScenarioPath(path, &why)) Fail(location, "unknown scenario path (" + why + ")");
   }
 
+  // `grid`: one object (its product is the cells) or a list of objects (the
+  // cells are the concatenation of their products).
   void ParseGrid(const ordered_json& v, SweepSpec* spec) const {
-    if (!v.is_object()) Fail("grid", "must be an object: scenario path -> list of values");
+    if (v.is_array()) {
+      if (v.empty()) Fail("grid", "a list of grids must not be empty");
+      spec->grid_is_list = true;
+      for (size_t i = 0; i < v.size(); ++i) {
+        spec->grids.push_back(ParseSubGrid(v[i], i, true));
+      }
+      return;
+    }
+    spec->grids.push_back(ParseSubGrid(v, 0, false));
+  }
+
+  SubGrid ParseSubGrid(const ordered_json& v, size_t index, bool in_list) const {
+    const std::string where = in_list ? "grid[" + std::to_string(index) + "]" : "grid";
+    if (!v.is_object()) {
+      Fail(where, in_list ? "must be an object: scenario path -> list of values"
+                          : "must be an object (scenario path -> list of values) or a list of "
+                            "such objects");
+    }
+    SubGrid g;
     for (const auto& item : v.items()) {
-      const std::string location = Key("grid", item.key());
+      const std::string location = Key(where, item.key());
       CheckPath(location, item.key());
       const ordered_json& values = item.value();
       if (!values.is_array() || values.empty()) {
@@ -288,7 +304,60 @@ class SweepParser {
       GridAxis axis;
       axis.path = item.key();
       for (const ordered_json& value : values) axis.values.emplace_back(value);
-      spec->grid.push_back(std::move(axis));
+      g.axes.push_back(std::move(axis));
+    }
+    return g;
+  }
+
+  StopRule ParseStop(const ordered_json& v, int trials) const {
+    if (!v.is_object()) Fail("stop", "must be an object {rate, ci_width, every}");
+    for (const auto& item : v.items()) {
+      if (item.key() != "rate" && item.key() != "ci_width" && item.key() != "every") {
+        Fail("stop." + item.key(), "unknown key (stop has rate, ci_width, every)");
+      }
+    }
+    StopRule rule;
+    if (!v.contains("rate") || !v["rate"].is_string()) {
+      Fail("stop.rate", "required: one of \"success\", \"detection\", \"late_detection\", "
+                        "\"false_alarm\"");
+    }
+    rule.rate = v["rate"].get<std::string>();
+    if (rule.rate != "success" && rule.rate != "detection" && rule.rate != "late_detection" &&
+        rule.rate != "false_alarm") {
+      Fail("stop.rate", "unknown rate \"" + rule.rate +
+                            "\" (expected success, detection, late_detection or false_alarm)");
+    }
+    if (!v.contains("ci_width")) Fail("stop.ci_width", "required");
+    rule.ci_width = FiniteNumber(v["ci_width"], "stop.ci_width");
+    if (!(rule.ci_width > 0.0 && rule.ci_width <= 1.0)) {
+      Fail("stop.ci_width", "must be in (0, 1], got " + v["ci_width"].dump());
+    }
+    if (v.contains("every")) {
+      const int64_t every = Integer(v["every"], "stop.every");
+      if (every < 1 || every > trials) {
+        Fail("stop.every", "must be in [1, trials = " + std::to_string(trials) + "], got " +
+                               std::to_string(every));
+      }
+      rule.every = static_cast<int>(every);
+    }
+    rule.every = std::min(rule.every, trials);
+    return rule;
+  }
+
+  // The base scenario's value at each grid path: its file's, else the
+  // default; null where neither has one (an omitted fault, say).
+  static void FillParamDefaults(SweepSpec* spec) {
+    for (const SubGrid& g : spec->grids) {
+      for (const GridAxis& axis : g.axes) {
+        if (std::find(spec->param_keys.begin(), spec->param_keys.end(), axis.path) !=
+            spec->param_keys.end()) {
+          continue;
+        }
+        spec->param_keys.push_back(axis.path);
+        json value = ValueAtPath(spec->base, axis.path);
+        if (value.is_null()) value = ValueAtPath(ScenarioDefaults(), axis.path);
+        spec->param_defaults[axis.path] = value;
+      }
     }
   }
 
@@ -297,8 +366,10 @@ class SweepParser {
     for (const auto& item : v.items()) {
       const std::string location = Key("random", item.key());
       CheckPath(location, item.key());
-      for (const GridAxis& axis : spec->grid) {
-        if (axis.path == item.key()) Fail(location, "is also a grid key");
+      for (const SubGrid& g : spec->grids) {
+        for (const GridAxis& axis : g.axes) {
+          if (axis.path == item.key()) Fail(location, "is also a grid key");
+        }
       }
       spec->random.push_back(ParseDraw(item.key(), location, item.value(), *spec));
     }
@@ -393,9 +464,7 @@ void Apply(json* doc,
 
 // The sweep location to blame for a scenario error at `scenario_path`: the
 // random or grid key that wrote there or above it, else the whole grid.
-std::string Blame(const SweepSpec& spec,
-                  const std::vector<size_t>& coordinates,
-                  const std::string& scenario_path) {
+std::string Blame(const SweepSpec& spec, const CellLocation& at, const std::string& scenario_path) {
   const auto covers = [&](const std::string& key) {
     if (scenario_path.compare(0, key.size(), key) != 0) return false;
     return scenario_path.size() == key.size() || scenario_path[key.size()] == '.' ||
@@ -404,22 +473,26 @@ std::string Blame(const SweepSpec& spec,
   for (const DrawSpec& d : spec.random) {
     if (covers(d.path)) return Key("random", d.path);
   }
-  for (size_t a = 0; a < spec.grid.size(); ++a) {
-    if (covers(spec.grid[a].path)) return Index(Key("grid", spec.grid[a].path), coordinates[a]);
+  const SubGrid& g = spec.grids[at.grid];
+  for (size_t a = 0; a < g.axes.size(); ++a) {
+    if (covers(g.axes[a].path)) {
+      return Index(GridKey(spec, at.grid, g.axes[a].path), at.coordinates[a]);
+    }
   }
-  return spec.grid.empty() ? "scenario" : "grid";
+  if (g.axes.empty()) return "scenario";
+  return spec.grid_is_list ? "grid[" + std::to_string(at.grid) + "]" : "grid";
 }
 
 // Writes trial draws into a cell's document (the faults rule of sweep.h
 // decides which apply); lists the paths it skipped in *not_applied.
 void ApplyDraws(const SweepSpec& spec,
-                const std::vector<size_t>& coordinates,
+                const CellLocation& at,
                 const std::vector<json>& draws,
                 json* doc,
                 std::vector<std::string>* not_applied) {
   for (size_t i = 0; i < spec.random.size(); ++i) {
     const DrawSpec& d = spec.random[i];
-    if (DrawApplies(spec, coordinates, d)) {
+    if (DrawApplies(spec, at, d)) {
       Apply(doc, d.path, draws[i], spec.source, Key("random", d.path));
     } else if (not_applied) {
       not_applied->push_back(d.path);
@@ -431,59 +504,14 @@ std::string CellLabel(const SweepSpec& spec, long long cell) {
   return "cell " + std::to_string(cell) + " " + CellParams(spec, cell).dump();
 }
 
-// Per-thread histograms of a cell, merged after the loop.
-struct CellHistograms {
-  LogHistogram upper, lower;
-};
-
-void RunOneTrial(const SweepSpec& spec,
-                 const std::vector<json>& cell_documents,
-                 long long index,
-                 std::unique_ptr<TrialWorkspace>* workspace,
-                 SweepTrialRecord* record,
-                 CellHistograms* histograms) {
-  const long long cell = index / spec.trials;
-  const uint64_t k = static_cast<uint64_t>(index % spec.trials);
-  try {
-    json doc = cell_documents[static_cast<size_t>(cell)];
-    Scenario scenario;
-    try {
-      ApplyDraws(spec, CellCoordinates(spec, cell), DrawValues(spec, k), &doc, nullptr);
-      scenario = ScenarioFromJson(doc, spec.source);
-    } catch (const InputError& e) {
-      record->status = TrialStatus::kInvalid;
-      record->error = e.json_path().empty() ? e.message() : e.json_path() + ": " + e.message();
-      return;
-    }
-    if (!*workspace) *workspace = std::make_unique<TrialWorkspace>();
-    TrialOptions options;
-    options.seed = spec.seed;
-    options.trial_index = k;
-    options.record_trace = false;
-    const TrialResult result = RunTrial(scenario, options, workspace->get());
-    record->metrics = result.metrics;
-    const auto totals = [](const LayerSolveRecord& r) {
-      LayerTotals t;
-      t.solves = static_cast<long long>(r.solve_us.size());
-      t.iterations = r.iterations;
-      t.failures = r.failures;
-      t.not_converged = r.not_converged;
-      return t;
-    };
-    record->upper = totals(result.upper);
-    record->lower = totals(result.lower);
-    for (double us : result.upper.solve_us) histograms->upper.Add(us);
-    for (double us : result.lower.solve_us) histograms->lower.Add(us);
-    record->status = TrialStatus::kCompleted;
-  } catch (const std::exception& e) {
-    record->status = TrialStatus::kFailed;
-    record->error = e.what();
-    workspace->reset();  // its solvers may be in any state now
-  } catch (...) {
-    record->status = TrialStatus::kFailed;
-    record->error = "unknown exception";
-    workspace->reset();
+// FNV-1a, 64 bits.
+uint64_t Fnv1a(const std::string& text) {
+  uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char c : text) {
+    h ^= c;
+    h *= 0x100000001b3ULL;
   }
+  return h;
 }
 
 }  // namespace
@@ -517,30 +545,71 @@ SweepSpec LoadSweep(const std::string& file) {
 }
 
 long long CellCount(const SweepSpec& spec) {
-  long long cells = 1;
-  for (const GridAxis& axis : spec.grid) cells *= static_cast<long long>(axis.values.size());
+  long long cells = 0;
+  for (const SubGrid& g : spec.grids) cells += g.cells;
   return cells;
 }
 
 long long TotalTrials(const SweepSpec& spec) { return CellCount(spec) * spec.trials; }
 
+CellLocation LocateCell(const SweepSpec& spec, long long cell) {
+  CellLocation at;
+  for (at.grid = 0; at.grid < spec.grids.size(); ++at.grid) {
+    if (cell < spec.grids[at.grid].cells) break;
+    cell -= spec.grids[at.grid].cells;
+  }
+  if (at.grid == spec.grids.size()) throw std::out_of_range("LocateCell: no such cell");
+  const SubGrid& g = spec.grids[at.grid];
+  at.coordinates.assign(g.axes.size(), 0);
+  for (size_t a = g.axes.size(); a-- > 0;) {
+    const long long size = static_cast<long long>(g.axes[a].values.size());
+    at.coordinates[a] = static_cast<size_t>(cell % size);
+    cell /= size;
+  }
+  return at;
+}
+
 json CellParams(const SweepSpec& spec, long long cell) {
-  const std::vector<size_t> coordinates = CellCoordinates(spec, cell);
+  const CellLocation at = LocateCell(spec, cell);
+  const SubGrid& g = spec.grids[at.grid];
   json params = json::object();
-  for (size_t a = 0; a < spec.grid.size(); ++a) {
-    params[spec.grid[a].path] = spec.grid[a].values[coordinates[a]];
+  for (const std::string& key : spec.param_keys) params[key] = spec.param_defaults[key];
+  for (size_t a = 0; a < g.axes.size(); ++a) {
+    params[g.axes[a].path] = g.axes[a].values[at.coordinates[a]];
   }
   return params;
 }
 
 json CellDocument(const SweepSpec& spec, long long cell) {
-  const std::vector<size_t> coordinates = CellCoordinates(spec, cell);
+  const CellLocation at = LocateCell(spec, cell);
+  const SubGrid& g = spec.grids[at.grid];
   json doc = spec.base;
-  for (size_t a = 0; a < spec.grid.size(); ++a) {
-    Apply(&doc, spec.grid[a].path, spec.grid[a].values[coordinates[a]], spec.source,
-          Index(Key("grid", spec.grid[a].path), coordinates[a]));
+  for (size_t a = 0; a < g.axes.size(); ++a) {
+    Apply(&doc, g.axes[a].path, g.axes[a].values[at.coordinates[a]], spec.source,
+          Index(GridKey(spec, at.grid, g.axes[a].path), at.coordinates[a]));
   }
   return doc;
+}
+
+std::string SweepHash(const SweepSpec& spec) {
+  json grids = json::array();
+  for (const SubGrid& g : spec.grids) {
+    json axes = json::array();
+    for (const GridAxis& axis : g.axes) axes.push_back({axis.path, axis.values});
+    grids.push_back(axes);
+  }
+  json random = json::array();
+  for (const DrawSpec& d : spec.random) {
+    random.push_back({d.path, static_cast<int>(d.kind), d.a, d.b, d.lo, d.hi, d.choices});
+  }
+  json stop = nullptr;
+  if (spec.stop) stop = {spec.stop->rate, spec.stop->ci_width, spec.stop->every};
+  const json resolved = {{"seed", spec.seed}, {"base", spec.base},  {"grids", grids},
+                         {"random", random},  {"stop", stop}};
+  char text[17];
+  std::snprintf(text, sizeof text, "%016llx",
+                static_cast<unsigned long long>(Fnv1a(resolved.dump())));
+  return text;
 }
 
 std::vector<json> DrawValues(const SweepSpec& spec, uint64_t trial) {
@@ -576,7 +645,7 @@ TrialDocument MakeTrialDocument(const SweepSpec& spec, long long cell, uint64_t 
   out.scenario = CellDocument(spec, cell);
   const std::vector<json> draws = DrawValues(spec, trial);
   for (size_t i = 0; i < spec.random.size(); ++i) out.draws[spec.random[i].path] = draws[i];
-  ApplyDraws(spec, CellCoordinates(spec, cell), draws, &out.scenario, &out.not_applied);
+  ApplyDraws(spec, LocateCell(spec, cell), draws, &out.scenario, &out.not_applied);
   return out;
 }
 
@@ -586,17 +655,18 @@ void ValidateSweep(const SweepSpec& spec) {
   if (spec.trials < 1 || spec.trials > kMaxTrialsPerCell || cells * spec.trials > kMaxTotalTrials) {
     throw InputError(spec.source, "trials",
                      std::to_string(cells) + " cells x " + std::to_string(spec.trials) +
-                         " trials is outside [1, " + std::to_string(kMaxTotalTrials) + "]");
+                         " trials is outside [1, " + std::to_string(kMaxTotalTrials) +
+                         "] (at most " + std::to_string(kMaxTrialsPerCell) + " per cell)");
   }
   for (long long cell = 0; cell < cells; ++cell) {
-    const std::vector<size_t> coordinates = CellCoordinates(spec, cell);
+    const CellLocation at = LocateCell(spec, cell);
     const json cell_doc = CellDocument(spec, cell);
     const auto with_draws = [&](size_t probed, const json& probe_value,
                                 const std::string& location) {
       json doc = cell_doc;
       for (size_t i = 0; i < spec.random.size(); ++i) {
         const DrawSpec& d = spec.random[i];
-        if (!DrawApplies(spec, coordinates, d)) continue;
+        if (!DrawApplies(spec, at, d)) continue;
         Apply(&doc, d.path, i == probed ? probe_value : TypicalValue(d), spec.source,
               i == probed ? location : Key("random", d.path));
       }
@@ -606,13 +676,13 @@ void ValidateSweep(const SweepSpec& spec) {
     try {
       ScenarioFromJson(with_draws(spec.random.size(), nullptr, ""), "scenario");
     } catch (const InputError& e) {
-      throw InputError(spec.source, Blame(spec, coordinates, e.json_path()),
+      throw InputError(spec.source, Blame(spec, at, e.json_path()),
                        "in " + CellLabel(spec, cell) + " the scenario is invalid: " +
                            (e.json_path().empty() ? "" : e.json_path() + ": ") + e.message());
     }
     // Each draw at its bounds or choices, the others typical.
     for (size_t i = 0; i < spec.random.size(); ++i) {
-      if (!DrawApplies(spec, coordinates, spec.random[i])) continue;
+      if (!DrawApplies(spec, at, spec.random[i])) continue;
       for (const auto& [value, location] : ProbeValues(spec.random[i])) {
         try {
           ScenarioFromJson(with_draws(i, value, location), "scenario");
@@ -625,335 +695,6 @@ void ValidateSweep(const SweepSpec& spec) {
       }
     }
   }
-}
-
-const char* ToString(TrialStatus s) {
-  switch (s) {
-    case TrialStatus::kNotRun:
-      return "not_run";
-    case TrialStatus::kCompleted:
-      return "completed";
-    case TrialStatus::kInvalid:
-      return "invalid";
-    case TrialStatus::kFailed:
-      return "failed";
-  }
-  return "?";
-}
-
-SweepResult RunSweep(const SweepSpec& spec, const SweepRunOptions& options) {
-  SweepResult result;
-  result.cells = CellCount(spec);
-  result.trials_per_cell = spec.trials;
-  const long long total = result.cells * spec.trials;
-  result.trials.resize(static_cast<size_t>(total));
-
-  std::vector<long long> order = options.only;
-  if (order.empty()) {
-    order.resize(static_cast<size_t>(total));
-    std::iota(order.begin(), order.end(), 0LL);
-  }
-  for (long long index : order) {
-    if (index < 0 || index >= total) {
-      throw std::invalid_argument("RunSweep: trial index " + std::to_string(index) +
-                                  " outside [0, " + std::to_string(total) + ")");
-    }
-  }
-  // Cell documents once, shared read-only by the threads.
-  std::vector<json> cell_documents;
-  cell_documents.reserve(static_cast<size_t>(result.cells));
-  for (long long cell = 0; cell < result.cells; ++cell) {
-    cell_documents.push_back(CellDocument(spec, cell));
-  }
-
-  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
-  // Histograms per (thread, cell): no sharing inside the loop; merging is an
-  // integer addition, so the counts do not depend on which thread ran what.
-  std::vector<CellHistograms> histograms(static_cast<size_t>(threads) *
-                                         static_cast<size_t>(result.cells));
-  ProgressReporter progress(static_cast<long long>(order.size()), options.progress);
-  const long long n = static_cast<long long>(order.size());
-  int used_threads = 1;
-  const auto start = std::chrono::steady_clock::now();
-#pragma omp parallel num_threads(threads)
-  {
-#pragma omp single
-    used_threads = omp_get_num_threads();
-    // Created lazily inside the trial's try block, so that a failure to
-    // build one is a failed trial and not an exception leaving the region.
-    std::unique_ptr<TrialWorkspace> workspace;
-    const size_t thread = static_cast<size_t>(omp_get_thread_num());
-#pragma omp for schedule(dynamic, 1)
-    for (long long i = 0; i < n; ++i) {
-      const long long index = order[static_cast<size_t>(i)];
-      const size_t cell = static_cast<size_t>(index / spec.trials);
-      RunOneTrial(spec, cell_documents, index, &workspace,
-                  &result.trials[static_cast<size_t>(index)],
-                  &histograms[thread * static_cast<size_t>(result.cells) + cell]);
-      progress.Done();
-    }
-  }
-  result.wall_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  progress.Finish();
-  result.threads = used_threads;
-  result.trials_run = n;
-  result.upper_solve_us.resize(static_cast<size_t>(result.cells));
-  result.lower_solve_us.resize(static_cast<size_t>(result.cells));
-  for (size_t t = 0; t < static_cast<size_t>(threads); ++t) {
-    for (size_t c = 0; c < static_cast<size_t>(result.cells); ++c) {
-      const CellHistograms& h = histograms[t * static_cast<size_t>(result.cells) + c];
-      result.upper_solve_us[c].Merge(h.upper);
-      result.lower_solve_us[c].Merge(h.lower);
-    }
-  }
-  return result;
-}
-
-json CellSummaryJson(const SweepSpec& spec, const SweepResult& result, long long cell) {
-  long long completed = 0, invalid = 0, failed = 0, successes = 0, diverged = 0;
-  long long faults = 0, pv_faults = 0, detected = 0, pv_trials = 0, false_alarm_trials = 0;
-  long long recovered = 0;
-  std::vector<double> delays, recoveries, peak, final_error, rms;
-  LayerTotals upper, lower;
-  json errors = json::array();
-  for (int k = 0; k < result.trials_per_cell; ++k) {
-    const SweepTrialRecord& r =
-        result.trials[static_cast<size_t>(cell * result.trials_per_cell + k)];
-    if (r.status == TrialStatus::kNotRun) continue;
-    if (r.status != TrialStatus::kCompleted) {
-      (r.status == TrialStatus::kInvalid ? invalid : failed) += 1;
-      // The first few are enough to see what went wrong; trials.jsonl has all.
-      if (errors.size() < 10) {
-        errors.push_back({{"trial", k}, {"status", ToString(r.status)}, {"message", r.error}});
-      }
-      continue;
-    }
-    ++completed;
-    const TrialMetrics& m = r.metrics;
-    successes += m.success ? 1 : 0;
-    diverged += m.diverged ? 1 : 0;
-    if (m.post_verification) {
-      ++pv_trials;
-      false_alarm_trials += m.false_alarms > 0 ? 1 : 0;
-    }
-    for (const FaultMetrics& f : m.faults) {
-      if (!f.in_run) continue;  // starts after the last step: never injected
-      ++faults;
-      if (m.post_verification) {
-        ++pv_faults;
-        if (f.detected) {
-          ++detected;
-          if (f.detection_delay) delays.push_back(*f.detection_delay);
-        }
-      }
-      if (f.recovery_steps) {
-        ++recovered;
-        recoveries.push_back(*f.recovery_steps);
-      }
-    }
-    if (m.peak_formation_error) peak.push_back(*m.peak_formation_error);
-    final_error.push_back(m.final_formation_error);
-    rms.push_back(m.rms_formation_error);
-    for (auto [total, part] : {std::pair{&upper, &r.upper}, std::pair{&lower, &r.lower}}) {
-      total->solves += part->solves;
-      total->iterations += part->iterations;
-      total->failures += part->failures;
-      total->not_converged += part->not_converged;
-    }
-  }
-
-  // Detection counts only mean something for trials that run
-  // post-verification (SPEC §11); without any, they are null.
-  const bool pv = pv_trials > 0;
-  json detection = {
-      {"faults", faults},
-      {"detected", pv ? json(detected) : json(nullptr)},
-      {"rate", pv ? Rate(detected, pv_faults) : json(nullptr)},
-      {"ci95", pv ? RateInterval(detected, pv_faults) : json(nullptr)},
-      {"delay_steps", pv ? Stats(delays) : Stats({})},
-      {"false_alarm_trials", pv ? json(false_alarm_trials) : json(nullptr)},
-      {"false_alarm_rate", pv ? Rate(false_alarm_trials, pv_trials) : json(nullptr)},
-      {"false_alarm_ci95", pv ? RateInterval(false_alarm_trials, pv_trials) : json(nullptr)}};
-  json recovery = Stats(recoveries);
-  recovery["recovered"] = recovered;
-  const auto solver = [](const LayerTotals& t) {
-    return json{{"failures", t.failures},
-                {"not_converged", t.not_converged},
-                {"mean_iterations", t.solves > 0 ? Number(static_cast<double>(t.iterations) /
-                                                          static_cast<double>(t.solves))
-                                                 : json(nullptr)}};
-  };
-  json out = {{"params", CellParams(spec, cell)},
-              // The denominator of every per-trial rate: the trials that ran to the
-              // end. Invalid and failed trials are counted beside it.
-              {"trials", completed},
-              {"invalid_trials", invalid},
-              {"failed_trials", failed},
-              {"success",
-               {{"count", successes},
-                {"rate", Rate(successes, completed)},
-                {"ci95", RateInterval(successes, completed)}}},
-              {"detection", detection},
-              {"recovery_steps", recovery},
-              {"formation_error",
-               {{"peak", Stats(peak)}, {"final", Stats(final_error)}, {"rms", Stats(rms)}}},
-              {"solve_time_us",
-               {{"upper", HistogramJson(result.upper_solve_us[static_cast<size_t>(cell)])},
-                {"lower", HistogramJson(result.lower_solve_us[static_cast<size_t>(cell)])}}},
-              {"solver", {{"upper", solver(upper)}, {"lower", solver(lower)}}},
-              {"diverged", diverged}};
-  if (!errors.empty()) out["errors"] = errors;
-  return out;
-}
-
-json SweepSummaryJson(const SweepSpec& spec, const SweepResult& result) {
-  json cells = json::array();
-  for (long long c = 0; c < result.cells; ++c) cells.push_back(CellSummaryJson(spec, result, c));
-
-  json summary = {{"schema", "usvdmpc.summary/1"},
-                  {"meta",
-                   {{"version", ProjectVersion()},
-                    {"git_commit", GitCommit()},
-                    {"compiler", CompilerId()},
-                    {"build_type", BuildType()},
-                    {"ceres_version", CeresVersion()},
-                    {"eigen_version", EigenVersion()},
-                    {"threads", result.threads},
-                    {"trials", result.trials_run},
-                    {"wall_seconds", Number(result.wall_seconds)},
-                    {"trials_per_second",
-                     Number(result.wall_seconds > 0
-                                ? static_cast<double>(result.trials_run) / result.wall_seconds
-                                : std::nan(""))},
-                    {"seed", spec.seed}}},
-                  {"sweep", spec.as_given},
-                  {"cells", cells}};
-
-  // ROC (detection rate against false-alarm rate as σ moves) when pv.sigma
-  // is a grid key: one curve per combination of the other grid keys, its
-  // points in the grid's σ order.
-  const auto sigma_axis = std::find_if(spec.grid.begin(), spec.grid.end(),
-                                       [](const GridAxis& a) { return a.path == "pv.sigma"; });
-  if (sigma_axis != spec.grid.end()) {
-    std::vector<std::string> curve_keys;
-    std::map<std::string, json> curves;
-    for (long long c = 0; c < result.cells; ++c) {
-      json others = CellParams(spec, c);
-      const json sigma = others["pv.sigma"];
-      others.erase("pv.sigma");
-      const std::string key = others.dump();
-      if (!curves.count(key)) {
-        curve_keys.push_back(key);
-        curves[key] = {{"params", others}, {"points", json::array()}};
-      }
-      const json& cell = cells[static_cast<size_t>(c)];
-      const json& d = cell["detection"];
-      curves[key]["points"].push_back({{"sigma", sigma},
-                                       {"cell", c},
-                                       {"faults", d["faults"]},
-                                       {"detected", d["detected"]},
-                                       {"detection_rate", d["rate"]},
-                                       {"detection_ci95", d["ci95"]},
-                                       {"trials", cell["trials"]},
-                                       {"false_alarm_trials", d["false_alarm_trials"]},
-                                       {"false_alarm_rate", d["false_alarm_rate"]},
-                                       {"false_alarm_ci95", d["false_alarm_ci95"]}});
-    }
-    json roc = json::array();
-    for (const std::string& key : curve_keys) roc.push_back(curves[key]);
-    summary["roc"] = roc;
-  }
-  return summary;
-}
-
-ordered_json TrialLineJson(const SweepSpec& spec, const SweepResult& result, long long index) {
-  const long long cell = index / result.trials_per_cell;
-  const uint64_t k = static_cast<uint64_t>(index % result.trials_per_cell);
-  const SweepTrialRecord& r = result.trials[static_cast<size_t>(index)];
-  const TrialDocument doc = MakeTrialDocument(spec, cell, k);
-  ordered_json line;
-  line["schema"] = "usvdmpc.trial/1";
-  line["sweep"] = spec.file_path.empty() ? ordered_json(nullptr) : ordered_json(spec.file_path);
-  line["cell"] = cell;
-  line["params"] = ordered_json(CellParams(spec, cell));
-  line["trial"] = k;
-  line["seed"] = spec.seed;
-  line["draws"] = ordered_json(doc.draws);
-  if (!doc.not_applied.empty()) line["draws_not_applied"] = doc.not_applied;
-  line["status"] = ToString(r.status);
-  if (!r.error.empty()) line["error"] = r.error;
-  if (r.status == TrialStatus::kCompleted) {
-    line["metrics"] = ordered_json(TrialMetricsJson(r.metrics));
-    const auto layer = [](const LayerTotals& t) {
-      return ordered_json{{"solves", t.solves},
-                          {"iterations", t.iterations},
-                          {"failures", t.failures},
-                          {"not_converged", t.not_converged}};
-    };
-    line["solver"] = {{"upper", layer(r.upper)}, {"lower", layer(r.lower)}};
-  } else {
-    line["metrics"] = nullptr;
-  }
-  line["scenario"] = ordered_json(doc.scenario);
-  return line;
-}
-
-void WriteTrialsJsonl(const std::string& file, const SweepSpec& spec, const SweepResult& result) {
-  WriteFileAtomically(file, [&](std::ostream& out) {
-    for (long long i = 0; i < static_cast<long long>(result.trials.size()); ++i) {
-      if (result.trials[static_cast<size_t>(i)].status == TrialStatus::kNotRun) continue;
-      out << TrialLineJson(spec, result, i).dump() << '\n';
-    }
-  });
-}
-
-namespace {
-
-// "pv.sigma=0.5 faults=[{…}]": long values (a whole fault list) are cut, the
-// JSON has them in full.
-std::string ParamsText(const json& params) {
-  std::string text;
-  for (const auto& item : params.items()) {
-    std::string value = item.value().dump();
-    if (value.size() > 24) value = value.substr(0, 20) + "...";
-    text += (text.empty() ? "" : " ") + item.key() + "=" + value;
-  }
-  return text.empty() ? "(no grid)" : text;
-}
-
-}  // namespace
-
-std::string SweepSummaryText(const json& summary) {
-  std::ostringstream text;
-  const json& meta = summary["meta"];
-  const auto percent = [](const json& rate) {
-    if (rate.is_null()) return std::string("-");
-    char buffer[16];
-    std::snprintf(buffer, sizeof buffer, "%.1f%%", 100.0 * rate.get<double>());
-    return std::string(buffer);
-  };
-  char line[256];
-  std::snprintf(
-      line, sizeof line, "%zu cells, %lld trials on %d threads in %.1f s (%.1f trials/s)\n",
-      summary["cells"].size(), meta["trials"].get<long long>(), meta["threads"].get<int>(),
-      meta["wall_seconds"].is_null() ? 0.0 : meta["wall_seconds"].get<double>(),
-      meta["trials_per_second"].is_null() ? 0.0 : meta["trials_per_second"].get<double>());
-  text << line;
-  long long invalid = 0, failed = 0;
-  size_t index = 0;
-  for (const json& cell : summary["cells"]) {
-    invalid += cell["invalid_trials"].get<long long>();
-    failed += cell["failed_trials"].get<long long>();
-    const json& d = cell["detection"];
-    text << "  cell " << index++ << " " << ParamsText(cell["params"]) << ": success "
-         << cell["success"]["count"].get<long long>() << "/" << cell["trials"].get<long long>()
-         << " (" << percent(cell["success"]["rate"]) << "), detected " << percent(d["rate"])
-         << ", false alarms " << percent(d["false_alarm_rate"]) << "\n";
-  }
-  if (invalid > 0) text << "  " << invalid << " trials had an invalid drawn scenario\n";
-  if (failed > 0) text << "  WARNING: " << failed << " trials failed with an internal error\n";
-  return text.str();
 }
 
 ReplayTrial LoadReplay(const std::string& file,

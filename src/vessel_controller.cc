@@ -177,6 +177,7 @@ void VesselController::Declare(int t, InLink* l, double residual, EventLog* even
   e.sender = l->sender + 1;
   e.receiver = index_ + 1;
   e.residual = residual;
+  if (std::isfinite(residual)) e.statistic = l->detector->statistic();
   events->push_back(e);
 }
 
@@ -209,11 +210,14 @@ std::optional<double> VesselController::Receive(int t,
   return residual;
 }
 
+bool VesselController::HasHealthySender() const {
+  return index_ == 0 || std::any_of(links_.begin(), links_.end(),
+                                    [](const InLink& l) { return l.active && !l.failed; });
+}
+
 void VesselController::SwitchIfNeeded(int t, EventLog* events) {
   if (!c_->features.post_verification || index_ == 0) return;
-  const bool has_healthy = std::any_of(links_.begin(), links_.end(),
-                                       [](const InLink& l) { return l.active && !l.failed; });
-  if (has_healthy) return;
+  if (HasHealthySender()) return;
   for (InLink& l : links_) {
     if (l.backup && !l.active && !l.failed) {
       l.active = true;

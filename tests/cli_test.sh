@@ -12,9 +12,9 @@ passes=0
 fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
 pass() { passes=$((passes + 1)); }
 
-# A good run writes a usvdmpc.run/1 document and exits 0.
+# A good run writes a usvdmpc.run/2 document and exits 0.
 if "$cli" run "$src/experiments/paper.json" --out "$tmp/run.json" --quiet; then
-  if grep -q '"usvdmpc.run/1"' "$tmp/run.json"; then pass; else fail "run output lacks schema"; fi
+  if grep -q '"usvdmpc.run/2"' "$tmp/run.json"; then pass; else fail "run output lacks schema"; fi
 else
   fail "paper run exited $?"
 fi

@@ -11,8 +11,13 @@
 #include <string>
 #include <vector>
 
+#include <map>
+#include <mutex>
+
 #include "usvdmpc/run_output.h"
 #include "usvdmpc/scenario_io.h"
+#include "usvdmpc/summary.h"
+#include "usvdmpc/sweep_runner.h"
 
 namespace usvdmpc {
 namespace {
@@ -57,19 +62,52 @@ const char* kSmallSweep = R"({
              "disturbance.current.speed": {"uniform": [0.0, 0.1]}}
 })";
 
-// The summary without what may differ between runs of the same trials.
+// The summary without what may differ between runs of the same trials:
+// meta (threads, wall time) and every solve time.
 json Deterministic(json summary) {
   summary.erase("meta");
-  for (json& cell : summary["cells"]) cell.erase("solve_time_us");
+  for (json& cell : summary["cells"]) {
+    cell.erase("solve_time_us");
+    cell.erase("cpu_time_us");
+    for (const char* layer : {"upper", "lower"}) {
+      json& l = cell["state"]["solver"][layer];
+      for (const char* key : {"wall_us", "cpu_us_per_solve", "preempted_us", "cpu_us", "batch_wall_us"}) {
+        l.erase(key);
+      }
+    }
+  }
   return summary;
 }
 
-std::vector<json> TrialMetrics(const SweepResult& result) {
-  std::vector<json> out;
-  for (const SweepTrialRecord& r : result.trials) {
-    out.push_back(r.status == TrialStatus::kCompleted ? TrialMetricsJson(r.metrics) : json());
+// A run that keeps every trial record (tests only: a sweep keeps none).
+struct Collected {
+  SweepResult result;
+  std::map<long long, TrialRecord> records;  // by flat index
+  json Summary(const SweepSpec& spec) const {
+    SweepRunInfo info;
+    info.threads = result.threads;
+    info.trials_run = result.trials_run;
+    info.complete = result.complete;
+    return SweepSummaryJson(spec, result.accumulators, result.stopped_by_rule, info);
   }
-  return out;
+  std::map<long long, json> Metrics() const {
+    std::map<long long, json> out;
+    for (const auto& [i, r] : records) {
+      out[i] = r.status == TrialStatus::kCompleted ? TrialMetricsJson(r.metrics) : json();
+    }
+    return out;
+  }
+};
+
+Collected RunCollecting(const SweepSpec& spec, SweepRunOptions options) {
+  Collected c;
+  std::mutex mutex;
+  options.on_trial = [&](const TrialRecord& r, const TrialTiming&) {
+    std::lock_guard<std::mutex> lock(mutex);
+    c.records[r.cell * spec.trials + r.trial] = r;
+  };
+  c.result = RunSweep(spec, options);
+  return c;
 }
 
 TEST(SweepParseTest, UnknownScenarioPathIsNamed) {
@@ -250,36 +288,36 @@ TEST(SweepRunTest, SummaryIndependentOfThreadsAndOrder) {
   reversed.threads = 2;
   for (long long i = TotalTrials(spec); i-- > 0;) reversed.only.push_back(i);
 
-  const SweepResult r1 = RunSweep(spec, one);
-  const SweepResult r2 = RunSweep(spec, two);
-  const SweepResult rr = RunSweep(spec, reversed);
-  EXPECT_EQ(r2.threads, 2);
-  for (const SweepResult* r : {&r1, &r2, &rr}) {
-    for (const SweepTrialRecord& t : r->trials) {
-      EXPECT_EQ(t.status, TrialStatus::kCompleted) << t.error;
-    }
+  const Collected r1 = RunCollecting(spec, one);
+  const Collected r2 = RunCollecting(spec, two);
+  const Collected rr = RunCollecting(spec, reversed);
+  EXPECT_EQ(r2.result.threads, 2);
+  for (const Collected* r : {&r1, &r2, &rr}) {
+    ASSERT_EQ(r->records.size(), 12u);
+    for (const auto& [i, t] : r->records) EXPECT_EQ(t.status, TrialStatus::kCompleted) << t.error;
   }
-  const json s1 = SweepSummaryJson(spec, r1);
-  EXPECT_EQ(Deterministic(s1).dump(), Deterministic(SweepSummaryJson(spec, r2)).dump());
-  EXPECT_EQ(Deterministic(s1).dump(), Deterministic(SweepSummaryJson(spec, rr)).dump());
-  EXPECT_EQ(TrialMetrics(r1), TrialMetrics(rr));
+  const json s1 = r1.Summary(spec);
+  EXPECT_EQ(Deterministic(s1).dump(), Deterministic(r2.Summary(spec)).dump());
+  EXPECT_EQ(Deterministic(s1).dump(), Deterministic(rr.Summary(spec)).dump());
+  EXPECT_EQ(r1.Metrics(), rr.Metrics());
 
   // A subset, in a scrambled order, gives the same trials as the full run.
   SweepRunOptions subset;
   subset.threads = 2;
   subset.only = {10, 1, 7, 4};
-  const SweepResult rs = RunSweep(spec, subset);
-  EXPECT_EQ(rs.trials_run, 4);
-  const std::vector<json> full = TrialMetrics(r1), part = TrialMetrics(rs);
-  for (long long i : subset.only)
-    EXPECT_EQ(part[static_cast<size_t>(i)], full[static_cast<size_t>(i)]);
-  EXPECT_EQ(rs.trials[0].status, TrialStatus::kNotRun);
+  const Collected rs = RunCollecting(spec, subset);
+  EXPECT_EQ(rs.result.trials_run, 4);
+  const std::map<long long, json> full = r1.Metrics(), part = rs.Metrics();
+  ASSERT_EQ(part.size(), 4u);
+  for (long long i : subset.only) EXPECT_EQ(part.at(i), full.at(i));
 
   // The summary's shape (SPEC §13).
-  EXPECT_EQ(s1["schema"], "usvdmpc.summary/1");
+  EXPECT_EQ(s1["schema"], "usvdmpc.summary/2");
+  EXPECT_EQ(s1["complete"], true);
   for (const char* key :
        {"version", "git_commit", "compiler", "build_type", "ceres_version", "eigen_version",
-        "threads", "trials", "wall_seconds", "trials_per_second", "seed"}) {
+        "threads", "trials", "trials_run", "wall_seconds", "trials_per_second", "seed",
+        "sweep_hash", "shard"}) {
     EXPECT_TRUE(s1["meta"].contains(key)) << key;
   }
   EXPECT_EQ(s1["meta"]["trials"], 12);
@@ -287,20 +325,27 @@ TEST(SweepRunTest, SummaryIndependentOfThreadsAndOrder) {
   ASSERT_EQ(s1["cells"].size(), 4u);
   const json& pv = s1["cells"][0];
   EXPECT_EQ(pv["params"], json({{"pv.sigma", 0.3}, {"algorithm", "dmpc_pv"}}));
+  EXPECT_EQ(pv["detector"], "threshold");
   EXPECT_EQ(pv["trials"], 3);
   EXPECT_EQ(pv["detection"]["faults"], 3);
   EXPECT_TRUE(pv["detection"]["rate"].is_number());
   EXPECT_EQ(pv["detection"]["ci95"].size(), 2u);
+  EXPECT_TRUE(pv["detection"]["late"]["rate"].is_number());
   EXPECT_EQ(pv["solve_time_us"]["upper"]["count"], 3 * 8 * 6);  // trials × steps × vessels
+  EXPECT_EQ(pv["cpu_time_us"]["upper"]["per_solve"]["count"], 3 * 8);  // one batch per step
   const json& decentralized = s1["cells"][1];
+  EXPECT_TRUE(decentralized["detector"].is_null());
   EXPECT_TRUE(decentralized["detection"]["rate"].is_null());
   EXPECT_TRUE(decentralized["detection"]["false_alarm_rate"].is_null());
   EXPECT_EQ(decentralized["detection"]["faults"], 3);
-  // ROC: σ is a grid key; one curve per algorithm, points in σ order.
-  ASSERT_EQ(s1["roc"].size(), 2u);
+  // ROC: σ is a grid key; one curve for the cells with post-verification,
+  // points in σ order, false alarms from the same cells (no twins here).
+  ASSERT_EQ(s1["roc"].size(), 1u);
+  EXPECT_EQ(s1["roc"][0]["detector"], "threshold");
   EXPECT_EQ(s1["roc"][0]["params"], json({{"algorithm", "dmpc_pv"}}));
-  EXPECT_EQ(s1["roc"][0]["points"][0]["sigma"], 0.3);
-  EXPECT_EQ(s1["roc"][0]["points"][1]["sigma"], 0.8);
+  EXPECT_EQ(s1["roc"][0]["false_alarms_from"], "the same cells");
+  EXPECT_EQ(s1["roc"][0]["points"][0]["threshold"], 0.3);
+  EXPECT_EQ(s1["roc"][0]["points"][1]["threshold"], 0.8);
   EXPECT_EQ(s1["roc"][0]["points"][1]["cell"], 2);
 }
 
@@ -322,8 +367,7 @@ TEST(SweepRunTest, JointlyInvalidDrawsAreCountedNotFatal) {
   ASSERT_GT(expected_invalid, 0);  // the seed was chosen so that some are
   SweepRunOptions options;
   options.threads = 2;
-  const SweepResult result = RunSweep(spec, options);
-  const json summary = SweepSummaryJson(spec, result);
+  const json summary = RunCollecting(spec, options).Summary(spec);
   EXPECT_EQ(summary["cells"][0]["invalid_trials"], expected_invalid);
   EXPECT_EQ(summary["cells"][0]["trials"], 40 - expected_invalid);  // the rates' denominator
   EXPECT_EQ(summary["cells"][0]["failed_trials"], 0);
@@ -359,17 +403,22 @@ class SweepFilesTest : public ::testing::Test {
 
 TEST_F(SweepFilesTest, TrialsLinesReplayExactly) {
   const std::string sweep = Write("small.json", kSmallSweep);
-  const SweepSpec spec = LoadSweep(sweep);
-  SweepRunOptions options;
-  options.threads = 2;
-  const SweepResult result = RunSweep(spec, options);
   const std::string lines = (dir_ / "trials.jsonl").string();
-  WriteTrialsJsonl(lines, spec, result);
+  const std::string out = (dir_ / "summary.json").string();
+  ASSERT_EQ(Cli("sweep " + sweep + " --out " + out + " --trials-out " + lines +
+                " --threads 2 --no-progress"),
+            0);
 
   std::ifstream in(lines);
   std::vector<json> records;
   for (std::string text; std::getline(in, text);) records.push_back(json::parse(text));
   ASSERT_EQ(records.size(), 12u);
+  // In (cell, trial) order at the end, whatever order they finished in.
+  for (size_t i = 0; i < records.size(); ++i) {
+    EXPECT_EQ(records[i]["cell"].get<size_t>() * 3 + records[i]["trial"].get<size_t>(), i);
+    EXPECT_EQ(records[i]["schema"], "usvdmpc.trial/2");
+    EXPECT_EQ(records[i]["sweep_hash"], ReadJsonFile(out)["meta"]["sweep_hash"]);
+  }
   // Paired comparisons: trial k carries the same draws in every cell.
   for (const json& r : records) {
     EXPECT_EQ(r["draws"], records[r["trial"].get<size_t>()]["draws"]);
@@ -384,13 +433,16 @@ TEST_F(SweepFilesTest, TrialsLinesReplayExactly) {
     const TrialResult again = RunTrial(replay.scenario, replay.options, &workspace);
     EXPECT_EQ(TrialMetricsJson(again.metrics), records[static_cast<size_t>(line - 1)]["metrics"])
         << "line " << line;
+    // The metrics read back from the line are the trial's, exactly.
+    EXPECT_EQ(TrialMetricsJson(TrialMetricsFromJson(records[static_cast<size_t>(line - 1)]["metrics"], "t")),
+              records[static_cast<size_t>(line - 1)]["metrics"]);
   }
   EXPECT_THROW(LoadReplay(lines, 13), InputError);
 
   // And through the command line.
-  const std::string out = (dir_ / "replay.json").string();
-  ASSERT_EQ(Cli("run --replay " + lines + ":6 --out " + out + " --quiet"), 0);
-  EXPECT_EQ(ReadJsonFile(out)["metrics"], records[5]["metrics"]);
+  const std::string replayed = (dir_ / "replay.json").string();
+  ASSERT_EQ(Cli("run --replay " + lines + ":6 --out " + replayed + " --quiet"), 0);
+  EXPECT_EQ(ReadJsonFile(replayed)["metrics"], records[5]["metrics"]);
 }
 
 TEST_F(SweepFilesTest, CliRejectsABadSweepBeforeAnyTrialRuns) {

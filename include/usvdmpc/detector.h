@@ -23,4 +23,8 @@ class Detector {
 // The detector `pv.detector` names, with its parameters from `pv`.
 std::unique_ptr<Detector> MakeDetector(const PvConfig& pv);
 
+// The scenario path of a detector's threshold, the key its ROC runs over:
+// pv.sigma, pv.cusum.threshold, pv.window.threshold.
+const char* ThresholdKey(DetectorKind kind);
+
 }  // namespace usvdmpc

@@ -9,7 +9,7 @@ namespace usvdmpc {
 enum class EventType {
   kFaultStart,          // fault
   kFaultEnd,            // fault
-  kLinkDeclaredFailed,  // sender, receiver, residual (NaN: missing messages)
+  kLinkDeclaredFailed,  // sender, receiver, residual, statistic (NaN: missing messages)
   kBackupActivated,     // sender, receiver
   kIsolated,            // vessel
   kSolverFailure,       // vessel, layer
@@ -27,8 +27,11 @@ struct Event {
   int receiver = 0;  // 1-based
   int vessel = 0;    // 1-based
   Layer layer = Layer::kUpper;
-  // The detector's input that tripped it; NaN for missing messages.
+  // The residual r_ij of the discarded message and the detector's
+  // statistic it tripped (r, the CUSUM g or the window sum); both NaN for
+  // missing messages (drop timeout).
   double residual = std::numeric_limits<double>::quiet_NaN();
+  double statistic = std::numeric_limits<double>::quiet_NaN();
 };
 
 using EventLog = std::vector<Event>;

@@ -1,4 +1,9 @@
 // Metrics of one trial (SPEC §11) and summary statistics of samples.
+//
+// Every rule below is a definition users cite; tests/metrics_test.cc checks
+// each on hand-made series. Step arithmetic is done in 64 bits and every
+// window is cut at the last step run, so no accepted value (ends and
+// windows up to INT_MAX) can overflow.
 #pragma once
 
 #include <array>
@@ -9,24 +14,54 @@
 
 namespace usvdmpc {
 
+// A run of steps after convergence with E > tolerance (SPEC §11): from its
+// first step until the formation is in band again (E <= tolerance for `hold`
+// steps, or to the last step).
+struct Excursion {
+  int start = 0;
+  std::optional<int> length;  // steps out until in band again; null: still open at the end
+  double peak_formation_error = 0.0;
+};
+
 struct FaultMetrics {
   bool in_run = true;  // false: the fault starts at or after the last step run
+  // A declaration on a link the fault corrupts at a step of its active window
+  // A = [start, end); the delay is that step - start (0: the first corrupted
+  // message).
   bool detected = false;
-  std::optional<int> detection_delay;  // steps after start; null if not detected
-  std::optional<int> recovery_steps;   // null if never back in band
-  double peak_formation_error = 0.0;   // within [start, end + recover_within)
+  std::optional<int> detection_delay;
+  // No declaration in A but one in [end, end + recover_within): the
+  // corruption was seen only when it stopped. Never a detection.
+  bool detected_late = false;
+  std::optional<int> late_after_end;  // that step - end (0: the first genuine message)
+  // Within the assessment window W = [start, end + recover_within), cut at
+  // the last step: the first step with E > tolerance (null: E never left the
+  // band), the steps from start to the first step after onset from which E
+  // stays in band to the end of W (0 without onset; null when E is out of
+  // band at W's last step), the steps of W out of band, the peak of E.
+  std::optional<int> onset;
+  std::optional<int> recovery_steps;
+  int out_of_band_steps = 0;
+  double peak_formation_error = 0.0;
 };
 
 struct TrialMetrics {
-  std::optional<int> converged_step;
+  std::optional<int> converged_step;  // first step in band; null if none
   double final_formation_error = 0.0;
-  std::optional<double> peak_formation_error;  // from the converged step on
+  std::optional<double> peak_formation_error;  // max E from the converged step on
   double rms_formation_error = 0.0;             // over [settle_within, steps)
+  std::vector<Excursion> excursions;            // after the converged step
   int false_alarms = 0;
+  int isolated_vessels = 0;  // followers with no healthy sender at the end
   bool diverged = false;
   bool success = false;
   bool post_verification = false;  // detection figures are meaningful
   std::vector<FaultMetrics> faults;
+
+  // The longest closed excursion, 0 when none; unrecovered() says whether
+  // one is still open.
+  int longest_excursion() const;
+  bool unrecovered() const;
 };
 
 // A declaration of the link sender -> receiver (1-based) at a step.
@@ -39,14 +74,25 @@ struct Declaration {
 // The links (1-based [sender, receiver]) each fault corrupts (SPEC §6.3).
 std::vector<std::vector<std::array<int, 2>>> CorruptedLinks(const Scenario& scenario);
 
+// What a trial hands to the metrics.
+struct TrialOutcome {
+  const std::vector<double>* formation_error = nullptr;  // E(t), t < steps run
+  const std::vector<Declaration>* declarations = nullptr;
+  bool diverged = false;  // non-finite state, reference or E, or E above `diverged`
+  int isolated_vessels = 0;
+};
+
 // SPEC §11 from the formation error series and the declarations.
+TrialMetrics ComputeTrialMetrics(const Scenario& scenario, const TrialOutcome& outcome);
+
+// Shorthand for tests and callers without isolated vessels.
 TrialMetrics ComputeTrialMetrics(const Scenario& scenario,
                                  const std::vector<double>& formation_error,
                                  const std::vector<Declaration>& declarations,
                                  bool diverged);
 
-// First step t at or after `from` where E stays <= tolerance for `hold`
-// consecutive steps (or to the end of the series); nullopt if none.
+// First step t at or after `from` that is in band: E <= tolerance at every
+// step of [t, t + hold) (cut at the end of the series); nullopt if none.
 std::optional<int> FirstInBand(const std::vector<double>& formation_error,
                                int from,
                                double tolerance,

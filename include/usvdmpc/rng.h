@@ -50,15 +50,17 @@ class Rng {
   double Uniform(double lo, double hi) { return lo + (hi - lo) * Uniform(); }
 
   // Uniform integer on [lo, hi], inclusive, without modulo bias.
+  // The arithmetic is unsigned (two's complement), so no bounds overflow,
+  // the full int64 range included.
   int64_t UniformInt(int64_t lo, int64_t hi) {
-    const uint64_t range = static_cast<uint64_t>(hi - lo) + 1;
-    if (range == 0) return static_cast<int64_t>(Next());
+    const uint64_t range = static_cast<uint64_t>(hi) - static_cast<uint64_t>(lo) + 1;
+    if (range == 0) return static_cast<int64_t>(Next());  // the full range
     const uint64_t limit = UINT64_MAX - UINT64_MAX % range;
     uint64_t x;
     do {
       x = Next();
     } while (x >= limit);
-    return lo + static_cast<int64_t>(x % range);
+    return static_cast<int64_t>(static_cast<uint64_t>(lo) + x % range);
   }
 
   // Standard normal by Box-Muller (both values used).

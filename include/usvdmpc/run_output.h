@@ -1,4 +1,4 @@
-// The `usvdmpc.run/1` document (SPEC §13) and a short human summary.
+// The `usvdmpc.run/2` document (SPEC §13) and a short human summary.
 #pragma once
 
 #include <string>
@@ -10,7 +10,11 @@
 
 namespace usvdmpc {
 
-nlohmann::json RunToJson(const Scenario& scenario, const TrialResult& result);
+// usvdmpc.run/2: the scenario as resolved, the seed and trial index that
+// make its random streams, the per-step records, events and metrics.
+nlohmann::json RunToJson(const Scenario& scenario,
+                         const TrialOptions& options,
+                         const TrialResult& result);
 
 // {count, mean_us, p50_us, p95_us, p99_us, max_us, mean_iterations, failures}.
 nlohmann::json LayerSolveJson(const LayerSolveRecord& record);

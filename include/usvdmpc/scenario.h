@@ -17,7 +17,7 @@ enum class Algorithm { kDmpcPv, kDmpcNoPv, kDecentralized };
 enum class UpperKinematics { kNonlinear, kFrozenHeading };
 enum class LowerReference { kFirst, kPlan };
 enum class ResidualComponents { kXY, kY };
-enum class DetectorKind { kThreshold };
+enum class DetectorKind { kThreshold, kCusum, kWindow };
 enum class FaultType { kBias, kRamp, kNoise, kReplay, kDrop, kActuator, kCompromised };
 
 const char* ToString(PlantMode p);
@@ -81,12 +81,27 @@ struct TopologyConfig {
   std::map<int, std::vector<int>> backups{{4, {5}}, {6, {5}}};
 };
 
+// One-sided CUSUM on the residual (SPEC §8.3): g(t) = max(0, g(t-1) + r(t) -
+// drift), declared when g >= threshold.
+struct CusumConfig {
+  double drift = 0.1;      // nu (L)
+  double threshold = 0.5;  // h (L)
+};
+// Chi-square-type window: sum of r^2 over the link's last `length`
+// residuals, declared when >= threshold.
+struct WindowConfig {
+  int length = 5;          // W (residuals)
+  double threshold = 0.5;  // c (L^2)
+};
+
 struct PvConfig {
   double sigma = 0.5;  // detection threshold on r_ij (L)
   double gain = 1.0;   // compensation gain kappa
   ResidualComponents residual = ResidualComponents::kXY;
   DetectorKind detector = DetectorKind::kThreshold;
   int drop_timeout = 1;  // missing messages before a drop is declared
+  CusumConfig cusum;
+  WindowConfig window;
 };
 
 struct CurrentConfig {

@@ -65,6 +65,14 @@ std::pair<std::string, nlohmann::json> ParseSetArgument(const std::string& arg);
 // Loads a scenario file and applies overrides in order.
 Scenario LoadScenario(const std::string& file, const std::vector<std::string>& sets = {});
 
+// Checks output files before any work (SPEC §14): each must be "-" (standard
+// output, where allowed) or a path whose folder exists and is writable, that
+// is not a directory, a device or any other existing non-regular file, not
+// the same file (device and inode, or the same path) as any input, and not
+// the same as another output. Throws InputError naming the output.
+void CheckOutputFiles(const std::vector<std::string>& outputs,
+                      const std::vector<std::string>& inputs);
+
 // Writes a JSON document atomically: a temporary file beside the target, then
 // rename. On failure nothing is left behind and std::runtime_error is thrown.
 void WriteJsonAtomically(const std::string& file, const nlohmann::json& doc, int indent = 1);

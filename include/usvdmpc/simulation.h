@@ -56,11 +56,20 @@ struct VesselTrace {
 
 // Raw solve records of one layer over a trial.
 struct LayerSolveRecord {
-  std::vector<double> solve_us;
+  std::vector<double> solve_us;  // wall time of each solve
   long long iterations = 0;
   int failures = 0;
   int not_converged = 0;  // iteration cap reached (result still used)
   double max_terminal_residual = 0.0;  // upper layer only
+  // One entry per batch (the layer's solves of one step, or of one lower
+  // period with lower.substeps > 1): the thread's CPU time of the batch
+  // divided by its solves, and the batch's wall time minus its CPU time
+  // (time the thread was not running: preemption, page faults served by
+  // others).
+  std::vector<double> batch_cpu_us_per_solve;
+  std::vector<double> batch_preempted_us;
+  double cpu_us = 0.0;   // sum of the batches' CPU time
+  double wall_us = 0.0;  // sum of the batches' wall time
 };
 
 struct TrialResult {

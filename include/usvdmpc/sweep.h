@@ -1,9 +1,10 @@
-// Monte Carlo sweeps (SPEC §12, §13): sweep files, cells, per-trial draws
-// with common random numbers, the OpenMP runner and the usvdmpc.summary/1
-// document.
+// Monte Carlo sweeps (SPEC §12): sweep files, cells, per-trial draws with
+// common random numbers, validation and replay. Running is sweep_runner.h,
+// the summary and trial lines summary.h.
 //
-// A sweep is the Cartesian product of its `grid` (the cells) times `trials`
-// trial indices k = 0…trials−1. Trial k of cell c runs the scenario document
+// A sweep is the union of its grids' Cartesian products (the cells; `grid`
+// is one object or a list of them) times `trials` trial indices
+// k = 0…trials−1. Trial k of cell c runs the scenario document
 //
 //   base ⊕ grid values of c ⊕ draws of k,
 //
@@ -14,20 +15,18 @@
 //
 // JSON paths in error messages quote the scenario path as a key, because it
 // contains dots and brackets itself: grid["pv.sigma"][2],
-// random["faults[0].start"].uniform_int[1].
+// grid[1]["pv.cusum.threshold"][0], random["faults[0].start"].uniform_int[1].
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
-#include "usvdmpc/metrics.h"
-#include "usvdmpc/progress.h"
 #include "usvdmpc/scenario.h"
 #include "usvdmpc/simulation.h"
-#include "usvdmpc/statistics.h"
 
 namespace usvdmpc {
 
@@ -50,6 +49,21 @@ struct DrawSpec {
   std::vector<nlohmann::json> choices;
 };
 
+// One object of `grid`: its axes in file order, the last varying fastest.
+struct SubGrid {
+  std::vector<GridAxis> axes;
+  long long cells = 1;
+};
+
+// Optional sequential stopping (`stop`): a cell stops drawing trials once the
+// Wilson 95% interval of `rate` is at most `ci_width` wide, checked after
+// every `every` trials in index order; `trials` is the cap.
+struct StopRule {
+  std::string rate;  // success, detection, late_detection, false_alarm
+  double ci_width = 0.0;
+  int every = 50;
+};
+
 struct SweepSpec {
   std::string source;       // the sweep file as named, for messages
   std::string file_path;    // its absolute path ("" for an inline sweep)
@@ -59,8 +73,17 @@ struct SweepSpec {
   std::string base_source;  // its file, or the sweep file for an inline base
   uint64_t seed = 0;
   int trials = 1;
-  std::vector<GridAxis> grid;    // in file order, the last varying fastest
+  // The cells: sub-grid 0's product first, then sub-grid 1's, … A sweep
+  // without `grid` has one sub-grid without axes (one cell).
+  std::vector<SubGrid> grids;
+  bool grid_is_list = false;  // `grid` was a list (locations grid[i]["…"])
+  // Every grid path of every sub-grid (first appearance order), and the
+  // base scenario's value at each (its file's, else the default; null when
+  // neither has one): a cell's params hold all of them.
+  std::vector<std::string> param_keys;
+  nlohmann::json param_defaults = nlohmann::json::object();
   std::vector<DrawSpec> random;  // in file order: draw i uses substream i
+  std::optional<StopRule> stop;
 };
 
 // True for a document that looks like a sweep rather than a scenario: an
@@ -90,8 +113,21 @@ void ValidateSweep(const SweepSpec& spec);
 long long CellCount(const SweepSpec& spec);
 long long TotalTrials(const SweepSpec& spec);
 
-// {"<grid path>": value, …} of a cell (cell-major index, last key fastest).
+// {"<grid path>": value, …} of a cell over every sub-grid's keys (the base
+// value where the cell's own sub-grid does not set a key).
 nlohmann::json CellParams(const SweepSpec& spec, long long cell);
+
+// Where a cell sits: its sub-grid and the index of each axis's value.
+struct CellLocation {
+  size_t grid = 0;
+  std::vector<size_t> coordinates;
+};
+CellLocation LocateCell(const SweepSpec& spec, long long cell);
+
+// A hash of everything that decides the sweep's trials but their number:
+// seed, base document, grids, draws and stopping rule (FNV-1a 64 of their
+// canonical JSON, in hexadecimal). Resume and merge compare it.
+std::string SweepHash(const SweepSpec& spec);
 
 // The base document with the cell's grid values applied in key order.
 nlohmann::json CellDocument(const SweepSpec& spec, long long cell);
@@ -112,76 +148,6 @@ struct TrialDocument {
   std::vector<std::string> not_applied;             // paths skipped by the rule above
 };
 TrialDocument MakeTrialDocument(const SweepSpec& spec, long long cell, uint64_t trial);
-
-// --- Running ---------------------------------------------------------------
-
-enum class TrialStatus {
-  kNotRun,     // not in the subset asked for
-  kCompleted,  // ran; metrics valid
-  kInvalid,    // its drawn scenario failed validation; not run
-  kFailed,     // an exception escaped the trial (an internal error)
-};
-const char* ToString(TrialStatus s);
-
-struct LayerTotals {
-  long long solves = 0;
-  long long iterations = 0;
-  long long failures = 0;
-  long long not_converged = 0;
-};
-
-// What a sweep keeps of one trial (the time series are dropped; solve times
-// go into the cell's histograms).
-struct SweepTrialRecord {
-  TrialStatus status = TrialStatus::kNotRun;
-  std::string error;  // kInvalid / kFailed
-  TrialMetrics metrics;
-  LayerTotals upper, lower;
-};
-
-struct SweepRunOptions {
-  int threads = 0;  // 0: OpenMP's default
-  ProgressReporter::Mode progress = ProgressReporter::Mode::kNone;
-  // Flat indices cell·trials + k to run, in this order; empty runs all of
-  // them in index order. For tests of order independence and for splitting.
-  std::vector<long long> only;
-};
-
-struct SweepResult {
-  long long cells = 0;
-  int trials_per_cell = 0;
-  std::vector<SweepTrialRecord> trials;                      // index cell·trials_per_cell + k
-  std::vector<LogHistogram> upper_solve_us, lower_solve_us;  // per cell
-  int threads = 1;
-  long long trials_run = 0;
-  double wall_seconds = 0.0;
-};
-
-// Runs the trials in parallel (OpenMP, dynamic schedule, one TrialWorkspace
-// per thread). Never throws for a trial's sake: an invalid drawn scenario or
-// an exception inside a trial is recorded in that trial's record.
-SweepResult RunSweep(const SweepSpec& spec, const SweepRunOptions& options = {});
-
-// --- Output ----------------------------------------------------------------
-
-// usvdmpc.summary/1 (SPEC §13), with statistics taken in index order.
-nlohmann::json SweepSummaryJson(const SweepSpec& spec, const SweepResult& result);
-
-// Per-cell statistics (the entries of `cells[]`).
-nlohmann::json CellSummaryJson(const SweepSpec& spec, const SweepResult& result, long long cell);
-
-// One trials.jsonl line (usvdmpc.trial/1): cell, params, trial, seed, draws,
-// status, metrics, solver totals and the trial's scenario document, which
-// with seed and trial is all a replay needs.
-nlohmann::ordered_json TrialLineJson(const SweepSpec& spec,
-                                     const SweepResult& result,
-                                     long long index);
-
-// All trials that ran, one line each in index order, written atomically.
-void WriteTrialsJsonl(const std::string& file, const SweepSpec& spec, const SweepResult& result);
-
-// A few lines for the terminal.
-std::string SweepSummaryText(const nlohmann::json& summary);
 
 // --- Replay ----------------------------------------------------------------
 

@@ -109,8 +109,12 @@ class VesselController {
   const Message& outbox() const { return outbox_; }
   // u*(0|t), the velocity command of the current step.
   const Eigen::Vector3d& command() const { return upper_.first_input(); }
+  // tau*(0), the thrust of the last lower-layer solve.
+  const Eigen::Vector2d& thrust() const { return lower_.first_input(); }
   const std::vector<InLink>& links() const { return links_; }
   bool isolated() const { return isolated_; }
+  // An active link not declared failed (the leader needs none).
+  bool HasHealthySender() const;
 
  private:
   void Declare(int t, InLink* link, double residual, EventLog* events);

@@ -1,0 +1,98 @@
+// usvdmpc run: one trial of a scenario (or of a sweep, replayed from its
+// trials.jsonl line), a short summary and, with --out, usvdmpc.run/2.
+#include <cstdio>
+#include <iostream>
+
+#include "common.h"
+#include "usvdmpc/run_output.h"
+#include "usvdmpc/scenario_io.h"
+#include "usvdmpc/simulation.h"
+#include "usvdmpc/sweep.h"
+
+namespace usvdmpc::cli {
+
+const char* const kRunUsage =
+    "usage: usvdmpc run SCENARIO.json [--out FILE] [--set PATH=VALUE]... [--seed N] [--quiet]\n"
+    "       usvdmpc run --replay TRIALS.jsonl:LINE [--out FILE] [--set PATH=VALUE]... [--quiet]\n"
+    "  Simulates one trial and prints its metrics. --out FILE writes the usvdmpc.run/2\n"
+    "  document (--out - to standard output); --set overrides a scenario value by its\n"
+    "  path (pv.sigma=0.2, algorithm=decentralized, faults[0].start=20); --seed N seeds\n"
+    "  the gusts and link noise (default 0); --replay re-runs line LINE (1-based) of a\n"
+    "  sweep's trials.jsonl exactly, seed and trial index included.\n";
+
+int Run(const std::vector<std::string>& args) {
+  std::string scenario_file, out, replay;
+  std::vector<std::string> sets;
+  TrialOptions options;
+  bool quiet = false, seed_given = false;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (IsHelp(a)) {
+      throw HelpRequested();
+    } else if (a == "--replay") {
+      replay = FlagValue(args, &i);
+    } else if (a == "--out") {
+      out = FlagValue(args, &i);
+    } else if (a == "--set") {
+      sets.push_back(FlagValue(args, &i));
+    } else if (a == "--seed") {
+      const std::string v = FlagValue(args, &i);
+      try {
+        size_t used = 0;
+        // stoull would take "-1" as 2^64 - 1.
+        if (v.empty() || v[0] < '0' || v[0] > '9') throw std::invalid_argument(v);
+        options.seed = std::stoull(v, &used);
+        seed_given = true;
+        if (used != v.size()) throw std::invalid_argument(v);
+      } catch (const std::exception&) {
+        throw UsageError("--seed takes a non-negative integer below 2^64, not '" + v + "'");
+      }
+    } else if (a == "--quiet") {
+      quiet = true;
+    } else if (!a.empty() && a[0] == '-') {
+      throw UsageError("unknown option " + a);
+    } else if (scenario_file.empty()) {
+      scenario_file = a;
+    } else {
+      throw UsageError("unexpected argument " + a);
+    }
+  }
+  Scenario scenario;
+  std::string input;
+  if (!replay.empty()) {
+    // TRIALS.jsonl:LINE re-runs one trial of a sweep from the line alone: its
+    // scenario document, seed and trial index.
+    if (!scenario_file.empty()) throw UsageError("--replay takes no scenario file");
+    if (seed_given) throw UsageError("--replay takes the seed from the trials line");
+    const size_t colon = replay.rfind(':');
+    if (colon == std::string::npos) throw UsageError("--replay needs FILE:LINE");
+    const long long line = PositiveFlag("--replay LINE", replay.substr(colon + 1));
+    input = replay.substr(0, colon);
+    CheckOutputFiles({out}, {input});
+    ReplayTrial trial = LoadReplay(input, line, sets);
+    scenario = std::move(trial.scenario);
+    options = trial.options;
+  } else {
+    if (scenario_file.empty()) throw UsageError("run needs a scenario file");
+    input = scenario_file;
+    CheckOutputFiles({out}, {input});
+    scenario = LoadScenario(scenario_file, sets);
+  }
+  TrialWorkspace workspace;
+  const TrialResult result = RunTrial(scenario, options, &workspace);
+  if (!out.empty()) {
+    const nlohmann::json doc = RunToJson(scenario, options, result);
+    if (out == "-") {
+      std::cout << doc.dump(1) << "\n";
+    } else {
+      WriteJsonAtomically(out, doc);
+    }
+  }
+  if (!quiet) {
+    std::fputs(RunSummaryText(scenario, result).c_str(), out == "-" ? stderr : stdout);
+    if (!out.empty() && out != "-") std::printf("  wrote %s\n", out.c_str());
+  }
+  return 0;
+}
+
+}  // namespace usvdmpc::cli

@@ -1,0 +1,415 @@
+#include "usvdmpc/summary.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "usvdmpc/build_info.h"
+#include "usvdmpc/detector.h"
+#include "usvdmpc/run_output.h"
+#include "usvdmpc/scenario_io.h"
+
+namespace usvdmpc {
+
+using nlohmann::json;
+using nlohmann::ordered_json;
+
+namespace {
+
+json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+
+// The value of a scenario document at a top-level or dotted path, or the
+// default when the document has none.
+json DocumentValue(const json& doc, const std::string& section, const std::string& key = "") {
+  const json* node = &doc;
+  const json* fallback = &ScenarioDefaults();
+  for (const std::string& part : {section, key}) {
+    if (part.empty()) break;
+    node = node && node->is_object() && node->contains(part) ? &(*node)[part] : nullptr;
+    fallback = fallback && fallback->is_object() && fallback->contains(part) ? &(*fallback)[part]
+                                                                              : nullptr;
+  }
+  if (node) return *node;
+  return fallback ? *fallback : json(nullptr);
+}
+
+bool DrawnAt(const SweepSpec& spec, const std::string& path) {
+  return std::any_of(spec.random.begin(), spec.random.end(), [&](const DrawSpec& d) {
+    return d.path == path || path.compare(0, d.path.size() + 1, d.path + ".") == 0;
+  });
+}
+
+double RateOf(const json& x) { return x.is_number() ? x.get<double>() : std::nan(""); }
+
+}  // namespace
+
+json CellSummaryJson(const SweepSpec& spec,
+                     long long cell,
+                     const CellAccumulator& acc,
+                     bool stopped_by_rule) {
+  const json doc = CellDocument(spec, cell);
+  // The detector the cell's trials ran (null without post-verification, or
+  // when a draw chooses the algorithm or the detector per trial).
+  json detector = nullptr;
+  const json algorithm = DocumentValue(doc, "algorithm");
+  if (!DrawnAt(spec, "algorithm") && !DrawnAt(spec, "pv.detector") && algorithm.is_string()) {
+    for (Algorithm a : {Algorithm::kDmpcPv, Algorithm::kDmpcNoPv, Algorithm::kDecentralized}) {
+      if (algorithm == ToString(a) && FeaturesOf(a).post_verification) {
+        detector = DocumentValue(doc, "pv", "detector");
+      }
+    }
+  }
+  const json faults = DocumentValue(doc, "faults");
+  json out = {{"params", CellParams(spec, cell)},
+              {"detector", detector},
+              {"faults_per_trial", faults.is_array() ? faults.size() : 0}};
+  out.update(acc.Statistics());
+  out["stopped_by_rule"] = stopped_by_rule;
+  out["state"] = acc.State();
+  return out;
+}
+
+json RocCurves(const json& cells) {
+  struct Curve {
+    json params;
+    std::string detector, key;
+    std::vector<size_t> cells;
+  };
+  std::vector<Curve> curves;
+  std::map<std::string, size_t> index;
+  for (size_t c = 0; c < cells.size(); ++c) {
+    const json& cell = cells[c];
+    if (!cell["detector"].is_string() || cell["faults_per_trial"].get<long long>() == 0) continue;
+    const std::string detector = cell["detector"].get<std::string>();
+    std::string key = "pv.sigma";
+    for (DetectorKind k : {DetectorKind::kThreshold, DetectorKind::kCusum, DetectorKind::kWindow}) {
+      if (detector == ToString(k)) key = ThresholdKey(k);
+    }
+    const json& params = cell["params"];
+    if (!params.contains(key) || !params[key].is_number()) continue;
+    json others = params;
+    others.erase(key);
+    const std::string id = detector + " " + others.dump();
+    if (!index.count(id)) {
+      index[id] = curves.size();
+      curves.push_back({others, detector, key, {}});
+    }
+    curves[index[id]].cells.push_back(c);
+  }
+
+  // The fault-free twin of a cell: params equal but for `faults`, none.
+  const auto twin_of = [&](size_t c) -> std::optional<size_t> {
+    json mine = cells[c]["params"];
+    if (!mine.contains("faults")) return std::nullopt;
+    mine.erase("faults");
+    for (size_t d = 0; d < cells.size(); ++d) {
+      if (d == c || cells[d]["faults_per_trial"].get<long long>() != 0) continue;
+      json theirs = cells[d]["params"];
+      if (!theirs.contains("faults")) continue;
+      theirs.erase("faults");
+      if (theirs == mine) return d;
+    }
+    return std::nullopt;
+  };
+
+  json out = json::array();
+  for (const Curve& curve : curves) {
+    json points = json::array();
+    int twins = 0;
+    for (size_t c : curve.cells) {
+      const json& cell = cells[c];
+      const json& d = cell["detection"];
+      const std::optional<size_t> twin = twin_of(c);
+      const json& fa_cell = twin ? cells[*twin] : cell;
+      const json& fa = fa_cell["detection"];
+      twins += twin ? 1 : 0;
+      points.push_back({{"threshold", cell["params"][curve.key]},
+                        {"cell", c},
+                        {"twin_cell", twin ? json(*twin) : json(nullptr)},
+                        {"faults", d["faults"]},
+                        {"detected", d["detected"]},
+                        {"detection_rate", d["rate"]},
+                        {"detection_ci95", d["ci95"]},
+                        {"late_rate", d["late"]["rate"]},
+                        {"late_ci95", d["late"]["ci95"]},
+                        {"delay_steps", d["delay_steps"]},
+                        {"false_alarm_trials", fa["false_alarm_trials"]},
+                        {"trials", fa_cell["trials"]},
+                        {"false_alarm_rate", fa["false_alarm_rate"]},
+                        {"false_alarm_ci95", fa["false_alarm_ci95"]}});
+    }
+    std::stable_sort(points.begin(), points.end(), [](const json& a, const json& b) {
+      return a["threshold"].get<double>() < b["threshold"].get<double>();
+    });
+    // Trapezoids through the points in order of (FA, detection), from
+    // (0, 0) to (1, 1).
+    std::vector<std::array<double, 2>> xy;
+    for (const json& p : points) {
+      const double x = RateOf(p["false_alarm_rate"]), y = RateOf(p["detection_rate"]);
+      if (std::isfinite(x) && std::isfinite(y)) xy.push_back({x, y});
+    }
+    json auc = nullptr;
+    if (!xy.empty()) {
+      std::sort(xy.begin(), xy.end());
+      xy.insert(xy.begin(), {0.0, 0.0});
+      xy.push_back({1.0, 1.0});
+      double area = 0.0;
+      for (size_t i = 1; i < xy.size(); ++i) {
+        area += (xy[i][0] - xy[i - 1][0]) * 0.5 * (xy[i][1] + xy[i - 1][1]);
+      }
+      auc = area;
+    }
+    json operating = json::object();
+    for (const auto& [name, limit] : {std::pair{"fa_le_1pct", 0.01}, std::pair{"fa_le_5pct", 0.05}}) {
+      const json* best = nullptr;
+      for (const json& p : points) {
+        const double x = RateOf(p["false_alarm_rate"]), y = RateOf(p["detection_rate"]);
+        if (!(x <= limit) || !std::isfinite(y)) continue;
+        if (!best || y > RateOf((*best)["detection_rate"]) ||
+            (y == RateOf((*best)["detection_rate"]) && x < RateOf((*best)["false_alarm_rate"]))) {
+          best = &p;
+        }
+      }
+      operating[name] = best ? json{{"max_false_alarm_rate", limit},
+                                    {"threshold", (*best)["threshold"]},
+                                    {"cell", (*best)["cell"]},
+                                    {"detection_rate", (*best)["detection_rate"]},
+                                    {"detection_ci95", (*best)["detection_ci95"]},
+                                    {"late_rate", (*best)["late_rate"]},
+                                    {"delay_steps", (*best)["delay_steps"]},
+                                    {"false_alarm_rate", (*best)["false_alarm_rate"]},
+                                    {"false_alarm_ci95", (*best)["false_alarm_ci95"]}}
+                             : json(nullptr);
+    }
+    const int n = static_cast<int>(curve.cells.size());
+    out.push_back({{"detector", curve.detector},
+                   {"threshold_key", curve.key},
+                   {"params", curve.params},
+                   {"false_alarms_from", twins == n   ? "fault-free twin cells"
+                                         : twins == 0 ? "the same cells"
+                                                      : "twin cells where present, else the same cells"},
+                   {"points", points},
+                   {"auc", auc},
+                   {"operating_points", operating}});
+  }
+  return out;
+}
+
+json SweepSummaryJson(const SweepSpec& spec,
+                      const std::vector<CellAccumulator>& accumulators,
+                      const std::vector<bool>& stopped_by_rule,
+                      const SweepRunInfo& info) {
+  json cells = json::array();
+  long long trials = 0;
+  for (long long c = 0; c < static_cast<long long>(accumulators.size()); ++c) {
+    const CellAccumulator& acc = accumulators[static_cast<size_t>(c)];
+    trials += acc.trials_seen();
+    cells.push_back(CellSummaryJson(spec, c, acc,
+                                    c < static_cast<long long>(stopped_by_rule.size()) &&
+                                        stopped_by_rule[static_cast<size_t>(c)]));
+  }
+  json meta = {{"version", ProjectVersion()},
+               {"git_commit", GitCommit()},
+               {"compiler", CompilerId()},
+               {"build_type", BuildType()},
+               {"ceres_version", CeresVersion()},
+               {"eigen_version", EigenVersion()},
+               {"threads", info.threads},
+               {"trials", trials},
+               {"trials_run", info.trials_run},
+               {"trials_resumed", info.trials_resumed},
+               {"wall_seconds", Number(info.wall_seconds)},
+               {"trials_per_second",
+                Number(info.wall_seconds > 0
+                           ? static_cast<double>(info.trials_run) / info.wall_seconds
+                           : std::nan(""))},
+               {"seed", spec.seed},
+               {"trials_per_cell", spec.trials},
+               {"sweep_hash", SweepHash(spec)},
+               {"shard", std::to_string(info.shard.index) + "/" + std::to_string(info.shard.count)}};
+  json summary = {{"schema", kSummarySchema},
+                  {"complete", info.complete},
+                  {"meta", meta},
+                  {"sweep", spec.as_given},
+                  {"cells", cells}};
+  summary["roc"] = RocCurves(summary["cells"]);
+  return summary;
+}
+
+ordered_json TrialLineJson(const SweepSpec& spec, const TrialRecord& r) {
+  const TrialDocument doc = MakeTrialDocument(spec, r.cell, static_cast<uint64_t>(r.trial));
+  ordered_json line;
+  line["schema"] = kTrialSchema;
+  line["sweep"] = spec.file_path.empty() ? ordered_json(nullptr) : ordered_json(spec.file_path);
+  line["sweep_hash"] = SweepHash(spec);
+  line["cell"] = r.cell;
+  line["params"] = ordered_json(CellParams(spec, r.cell));
+  line["trial"] = r.trial;
+  line["seed"] = spec.seed;
+  line["draws"] = ordered_json(doc.draws);
+  if (!doc.not_applied.empty()) line["draws_not_applied"] = doc.not_applied;
+  line["status"] = ToString(r.status);
+  if (!r.error.empty()) line["error"] = r.error;
+  if (r.status == TrialStatus::kCompleted) {
+    line["metrics"] = ordered_json(TrialMetricsJson(r.metrics));
+    const auto layer = [](const LayerTotals& t) {
+      return ordered_json{{"solves", t.solves},
+                          {"iterations", t.iterations},
+                          {"failures", t.failures},
+                          {"not_converged", t.not_converged}};
+    };
+    line["solver"] = {{"upper", layer(r.upper)}, {"lower", layer(r.lower)}};
+  } else {
+    line["metrics"] = nullptr;
+  }
+  line["scenario"] = ordered_json(doc.scenario);
+  return line;
+}
+
+namespace {
+
+// "pv.sigma=0.5 faults=[{…}]": long values (a whole fault list) are cut, the
+// JSON has them in full.
+std::string ParamsText(const json& params) {
+  std::string text;
+  for (const auto& item : params.items()) {
+    std::string value = item.value().dump();
+    if (value.size() > 24) value = value.substr(0, 20) + "...";
+    text += (text.empty() ? "" : " ") + item.key() + "=" + value;
+  }
+  return text.empty() ? "(no grid)" : text;
+}
+
+}  // namespace
+
+std::string SweepSummaryText(const json& summary) {
+  std::ostringstream text;
+  const json& meta = summary["meta"];
+  const auto percent = [](const json& rate) {
+    if (rate.is_null()) return std::string("-");
+    char buffer[16];
+    std::snprintf(buffer, sizeof buffer, "%.1f%%", 100.0 * rate.get<double>());
+    return std::string(buffer);
+  };
+  char line[320];
+  std::snprintf(line, sizeof line,
+                "%zu cells, %lld trials (%lld run here) on %d threads in %.1f s (%.1f trials/s)%s\n",
+                summary["cells"].size(), meta["trials"].get<long long>(),
+                meta["trials_run"].get<long long>(), meta["threads"].get<int>(),
+                meta["wall_seconds"].is_null() ? 0.0 : meta["wall_seconds"].get<double>(),
+                meta["trials_per_second"].is_null() ? 0.0 : meta["trials_per_second"].get<double>(),
+                summary["complete"].get<bool>() ? "" : " -- INCOMPLETE (interrupted)");
+  text << line;
+  long long invalid = 0, failed = 0;
+  size_t index = 0;
+  for (const json& cell : summary["cells"]) {
+    invalid += cell["invalid_trials"].get<long long>();
+    failed += cell["failed_trials"].get<long long>();
+    const json& d = cell["detection"];
+    text << "  cell " << index++ << " " << ParamsText(cell["params"]) << ": success "
+         << cell["success"]["count"].get<long long>() << "/" << cell["trials"].get<long long>()
+         << " (" << percent(cell["success"]["rate"]) << "), detected " << percent(d["rate"])
+         << " (late " << percent(d["late"]["rate"]) << "), false alarms "
+         << percent(d["false_alarm_rate"]) << "\n";
+  }
+  for (const json& curve : summary["roc"]) {
+    std::snprintf(line, sizeof line, "  ROC %s over %s %s: AUC %s", curve["detector"].get<std::string>().c_str(),
+                  curve["threshold_key"].get<std::string>().c_str(),
+                  ParamsText(curve["params"]).c_str(),
+                  curve["auc"].is_null() ? "-" : std::to_string(curve["auc"].get<double>()).substr(0, 5).c_str());
+    text << line;
+    const json& op = curve["operating_points"]["fa_le_1pct"];
+    if (op.is_null()) {
+      text << "; no threshold at <= 1% false alarms\n";
+    } else {
+      text << "; at <= 1% false alarms " << curve["threshold_key"].get<std::string>() << " = "
+           << op["threshold"].dump() << " detects " << percent(op["detection_rate"]) << "\n";
+    }
+  }
+  if (invalid > 0) text << "  " << invalid << " trials had an invalid drawn scenario\n";
+  if (failed > 0) text << "  WARNING: " << failed << " trials failed with an internal error\n";
+  return text.str();
+}
+
+TrialMetrics TrialMetricsFromJson(const json& m, const std::string& source) {
+  const auto fail = [&](const std::string& path, const std::string& what) {
+    throw InputError(source, "metrics." + path, what);
+  };
+  const auto get = [&](const json& v, const char* key, const std::string& where) -> const json& {
+    if (!v.is_object() || !v.contains(key)) fail(where + key, "missing");
+    return v[key];
+  };
+  const auto optional_int = [&](const json& v, const char* key,
+                                const std::string& where) -> std::optional<int> {
+    const json& x = get(v, key, where);
+    if (x.is_null()) return std::nullopt;
+    if (!x.is_number_integer()) fail(where + key, "expected an integer or null");
+    return x.get<int>();
+  };
+  const auto real = [&](const json& v, const char* key, const std::string& where) {
+    const json& x = get(v, key, where);
+    if (x.is_null()) return std::numeric_limits<double>::quiet_NaN();
+    if (!x.is_number()) fail(where + key, "expected a number or null");
+    return x.get<double>();
+  };
+  const auto boolean = [&](const json& v, const char* key, const std::string& where) {
+    const json& x = get(v, key, where);
+    if (x.is_null()) return false;
+    if (!x.is_boolean()) fail(where + key, "expected a boolean");
+    return x.get<bool>();
+  };
+  TrialMetrics out;
+  out.converged_step = optional_int(m, "converged_step", "");
+  out.final_formation_error = real(m, "final_formation_error", "");
+  const double peak = real(m, "peak_formation_error", "");
+  if (!std::isnan(peak) || !get(m, "peak_formation_error", "").is_null()) {
+    out.peak_formation_error = peak;
+  }
+  out.rms_formation_error = real(m, "rms_formation_error", "");
+  const json& excursions = get(m, "excursions", "");
+  if (!excursions.is_array()) fail("excursions", "expected a list");
+  for (size_t i = 0; i < excursions.size(); ++i) {
+    const std::string where = "excursions[" + std::to_string(i) + "].";
+    Excursion x;
+    const std::optional<int> start = optional_int(excursions[i], "start", where);
+    if (!start) fail(where + "start", "expected an integer");
+    x.start = *start;
+    x.length = optional_int(excursions[i], "length", where);
+    x.peak_formation_error = real(excursions[i], "peak_formation_error", where);
+    out.excursions.push_back(x);
+  }
+  const std::optional<int> false_alarms = optional_int(m, "false_alarms", "");
+  const std::optional<int> isolated = optional_int(m, "isolated_vessels", "");
+  if (!false_alarms || !isolated) fail("false_alarms", "expected integers");
+  out.false_alarms = *false_alarms;
+  out.isolated_vessels = *isolated;
+  out.diverged = boolean(m, "diverged", "");
+  out.success = boolean(m, "success", "");
+  out.post_verification = boolean(m, "post_verification", "");
+  const json& faults = get(m, "faults", "");
+  if (!faults.is_array()) fail("faults", "expected a list");
+  for (size_t i = 0; i < faults.size(); ++i) {
+    const std::string where = "faults[" + std::to_string(i) + "].";
+    const json& f = faults[i];
+    FaultMetrics fm;
+    const std::optional<int> out_of_band = optional_int(f, "out_of_band_steps", where);
+    fm.in_run = out_of_band.has_value();
+    if (fm.in_run) {
+      fm.out_of_band_steps = *out_of_band;
+      fm.detected = boolean(f, "detected", where);
+      fm.detection_delay = optional_int(f, "detection_delay", where);
+      fm.detected_late = boolean(f, "detected_late", where);
+      fm.late_after_end = optional_int(f, "late_after_end", where);
+      fm.onset = optional_int(f, "onset", where);
+      fm.recovery_steps = optional_int(f, "recovery_steps", where);
+      fm.peak_formation_error = real(f, "peak_formation_error", where);
+    }
+    out.faults.push_back(fm);
+  }
+  return out;
+}
+
+}  // namespace usvdmpc

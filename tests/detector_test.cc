@@ -1,0 +1,130 @@
+// The detectors of SPEC §8.3 on hand-made residual sequences, and end to end
+// on the paper scenario with a stealthy ramp.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "usvdmpc/detector.h"
+#include "usvdmpc/scenario_io.h"
+#include "usvdmpc/simulation.h"
+
+namespace usvdmpc {
+namespace {
+
+PvConfig WithDetector(DetectorKind kind) {
+  PvConfig pv;
+  pv.detector = kind;
+  return pv;
+}
+
+TEST(DetectorTest, ThresholdTripsAtSigma) {
+  PvConfig pv = WithDetector(DetectorKind::kThreshold);
+  pv.sigma = 0.5;
+  auto d = MakeDetector(pv);
+  EXPECT_FALSE(d->Observe(0.4999999));
+  EXPECT_TRUE(d->Observe(0.5));
+  EXPECT_DOUBLE_EQ(d->statistic(), 0.5);
+}
+
+TEST(DetectorTest, CusumAccumulatesWhatExceedsTheDriftAndNeverGoesNegative) {
+  PvConfig pv = WithDetector(DetectorKind::kCusum);
+  pv.cusum.drift = 0.1;
+  pv.cusum.threshold = 0.5;
+  auto d = MakeDetector(pv);
+  // g: max(0, 0 + 0.05 - 0.1) = 0, then 0.2, 0.4, then 0.35 (r = 0.05), then
+  // 0.55 >= 0.5.
+  EXPECT_FALSE(d->Observe(0.05));
+  EXPECT_DOUBLE_EQ(d->statistic(), 0.0);
+  EXPECT_FALSE(d->Observe(0.3));
+  EXPECT_NEAR(d->statistic(), 0.2, 1e-15);
+  EXPECT_FALSE(d->Observe(0.3));
+  EXPECT_NEAR(d->statistic(), 0.4, 1e-15);
+  EXPECT_FALSE(d->Observe(0.05));
+  EXPECT_NEAR(d->statistic(), 0.35, 1e-15);
+  EXPECT_TRUE(d->Observe(0.3));
+  EXPECT_NEAR(d->statistic(), 0.55, 1e-15);
+}
+
+TEST(DetectorTest, CusumIgnoresResidualsBelowTheDriftForever) {
+  PvConfig pv = WithDetector(DetectorKind::kCusum);
+  auto d = MakeDetector(pv);
+  for (int t = 0; t < 10000; ++t) ASSERT_FALSE(d->Observe(0.0999));
+  EXPECT_DOUBLE_EQ(d->statistic(), 0.0);
+}
+
+TEST(DetectorTest, WindowSumsTheSquaresOfTheLastWResiduals) {
+  PvConfig pv = WithDetector(DetectorKind::kWindow);
+  pv.window.length = 3;
+  pv.window.threshold = 0.5;
+  auto d = MakeDetector(pv);
+  EXPECT_FALSE(d->Observe(0.4));  // 0.16 (fewer than W so far)
+  EXPECT_FALSE(d->Observe(0.4));  // 0.32
+  EXPECT_FALSE(d->Observe(0.3));  // 0.41
+  EXPECT_NEAR(d->statistic(), 0.41, 1e-15);
+  EXPECT_FALSE(d->Observe(0.3));  // the first 0.16 leaves: 0.16 + 0.09 + 0.09
+  EXPECT_NEAR(d->statistic(), 0.34, 1e-15);
+  EXPECT_TRUE(d->Observe(0.6));  // 0.09 + 0.09 + 0.36
+  EXPECT_NEAR(d->statistic(), 0.54, 1e-15);
+}
+
+TEST(DetectorTest, AWindowOfOneIsAThresholdOnTheSquare) {
+  PvConfig pv = WithDetector(DetectorKind::kWindow);
+  pv.window.length = 1;
+  pv.window.threshold = 0.25;
+  auto d = MakeDetector(pv);
+  EXPECT_FALSE(d->Observe(0.49));
+  EXPECT_TRUE(d->Observe(0.5));
+  EXPECT_FALSE(d->Observe(0.1));  // nothing remembered beyond W
+}
+
+TEST(DetectorTest, EachDetectorIsItsOwnState) {
+  const PvConfig pv = WithDetector(DetectorKind::kCusum);
+  auto a = MakeDetector(pv), b = MakeDetector(pv);
+  a->Observe(0.4);
+  EXPECT_GT(a->statistic(), 0.0);
+  EXPECT_DOUBLE_EQ(b->statistic(), 0.0);
+}
+
+// A ramp growing by 0.2 L per step on 2->4 from step 17 to 30: once each
+// shifted message is accepted the residual is about 0.2 < sigma, so the
+// paper's threshold sees it only when the ramp stops (the jump back); CUSUM
+// with drift 0.1 and h = 0.5 declares it while it is active.
+TEST(DetectorTest, CusumCatchesAStealthyRampWhileActiveTheThresholdOnlyLate) {
+  Scenario s = LoadScenario(USVDMPC_SOURCE_DIR "/experiments/paper.json");
+  FaultConfig ramp;
+  ramp.type = FaultType::kRamp;
+  ramp.link = {2, 4};
+  ramp.start = 17;
+  ramp.end = 30;
+  ramp.magnitude = 0.2;
+  s.faults = {ramp};
+  TrialWorkspace ws;
+  TrialOptions options;
+  options.record_trace = false;
+
+  s.pv.detector = DetectorKind::kThreshold;
+  const TrialResult threshold = RunTrial(s, options, &ws);
+  ASSERT_EQ(threshold.metrics.faults.size(), 1u);
+  EXPECT_FALSE(threshold.metrics.faults[0].detected);
+  EXPECT_TRUE(threshold.metrics.faults[0].detected_late);
+  EXPECT_EQ(threshold.metrics.faults[0].late_after_end, 0);
+
+  s.pv.detector = DetectorKind::kCusum;
+  const TrialResult cusum = RunTrial(s, options, &ws);
+  EXPECT_TRUE(cusum.metrics.faults[0].detected);
+  ASSERT_TRUE(cusum.metrics.faults[0].detection_delay.has_value());
+  // g grows by about 0.2 - 0.1 per step after the first (whose residual is
+  // also 0.2): declared on the 5th to 6th corrupted message.
+  EXPECT_GE(*cusum.metrics.faults[0].detection_delay, 3);
+  EXPECT_LE(*cusum.metrics.faults[0].detection_delay, 6);
+  EXPECT_EQ(cusum.metrics.false_alarms, 0);
+
+  s.faults.clear();
+  for (DetectorKind kind : {DetectorKind::kCusum, DetectorKind::kWindow}) {
+    s.pv.detector = kind;
+    EXPECT_EQ(RunTrial(s, options, &ws).metrics.false_alarms, 0) << ToString(kind);
+  }
+}
+
+}  // namespace
+}  // namespace usvdmpc
