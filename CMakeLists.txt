@@ -47,8 +47,8 @@ target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
 
 # Tools of the tests and benchmarks (recorded layer instances); not part of
 # the library users link.
-add_library(usvdmpc_testing STATIC testing/bench_instances.cc)
-target_include_directories(usvdmpc_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+add_library(usvdmpc_testing STATIC tests/support/bench_instances.cc)
+target_include_directories(usvdmpc_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tests)
 target_link_libraries(usvdmpc_testing PUBLIC usvdmpc::usvdmpc)
 target_compile_options(usvdmpc_testing PRIVATE ${USVDMPC_WARNINGS})
 

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "testing/bench_instances.h"
+#include "support/bench_instances.h"
 #include "usvdmpc/scenario.h"
 
 namespace usvdmpc::bench {

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "testing/bench_instances.h"
+#include "support/bench_instances.h"
 #include "usvdmpc/lower_layer.h"
 #include "usvdmpc/reference_solver.h"
 #include "usvdmpc/scenario_io.h"

@@ -1,4 +1,4 @@
-#include "testing/bench_instances.h"
+#include "support/bench_instances.h"
 
 #include <algorithm>
 #include <functional>
