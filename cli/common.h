@@ -31,9 +31,13 @@ bool IsHelp(const std::string& arg);
 int Run(const std::vector<std::string>& args);
 int Sweep(const std::vector<std::string>& args);
 int Validate(const std::vector<std::string>& args);
+int Merge(const std::vector<std::string>& args);
+int Export(const std::vector<std::string>& args);
 
 extern const char* const kRunUsage;
 extern const char* const kSweepUsage;
 extern const char* const kValidateUsage;
+extern const char* const kMergeUsage;
+extern const char* const kExportUsage;
 
 }  // namespace usvdmpc::cli

@@ -15,6 +15,9 @@ const char* kUsage =
     "usage: usvdmpc COMMAND [ARGS]   (usvdmpc COMMAND --help for one command)\n"
     "  run SCENARIO.json        one trial of a scenario, or --replay a sweep trial\n"
     "  sweep SWEEP.json         a seeded, parallel Monte Carlo sweep\n"
+    "  merge SUMMARY.json...    join the summaries (or trials files) of a sweep's shards\n"
+    "  export FILE --csv OUT    a summary (one row per cell) or trials.jsonl (one row per\n"
+    "                           trial) as a flat CSV table\n"
     "  validate FILE.json       check a scenario or sweep file without running it\n"
     "\n"
     "Exit status: 0 success, 2 bad input, 1 internal failure.\n";
@@ -39,6 +42,14 @@ int main(int argc, char** argv) {
     if (command == "sweep") {
       usage = kSweepUsage;
       return Sweep(args);
+    }
+    if (command == "merge") {
+      usage = kMergeUsage;
+      return Merge(args);
+    }
+    if (command == "export") {
+      usage = kExportUsage;
+      return Export(args);
     }
     if (command == "validate") {
       usage = kValidateUsage;

@@ -230,7 +230,7 @@ int Sweep(const std::vector<std::string>& args) {
     info.complete = result.complete;
     if (journal) {
       journal->Close();
-      SortTrialsFile(trials_out, spec.trials);
+      SortTrialsFile(trials_out);
     }
     const nlohmann::json summary =
         SweepSummaryJson(spec, result.accumulators, result.stopped_by_rule, info);

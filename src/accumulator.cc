@@ -82,15 +82,20 @@ json IntState(const IntHistogram& h) {
           {"buckets", buckets}};
 }
 
+// Sparse: [bucket, count] for the non-empty buckets only (errors spread over
+// thousands of 1% buckets, most of them empty).
 json LogState(const LogHistogram& h) {
   const LogScale& s = h.scale();
+  json buckets = json::array();
+  for (size_t i = 0; i < h.counts().size(); ++i) {
+    if (h.counts()[i] > 0) buckets.push_back(json::array({h.first() + static_cast<int>(i), h.counts()[i]}));
+  }
   return {{"scale", json::array({s.min, s.max, s.ratio, s.sum_unit})},
           {"count", h.count()},
           {"sum", h.sum().ToString()},
           {"min", h.count() ? json(h.min()) : json(0.0)},
           {"max", h.count() ? json(h.max()) : json(0.0)},
-          {"first", h.first()},
-          {"counts", h.counts()}};
+          {"buckets", buckets}};
 }
 
 class StateReader {
@@ -153,19 +158,27 @@ class StateReader {
                                  json::array({scale.min, scale.max, scale.ratio, scale.sum_unit})
                                      .dump());
     }
-    const json& c = At(v, "counts", where);
-    if (!c.is_array()) Fail(where + ".counts", "expected a list");
+    const json& b = At(v, "buckets", where);
+    if (!b.is_array()) Fail(where + ".buckets", "expected a list");
     std::vector<uint64_t> counts;
-    for (const json& x : c) {
-      if (!x.is_number_unsigned() && !(x.is_number_integer() && x.get<long long>() >= 0)) {
-        Fail(where + ".counts", "expected non-negative integers");
+    long long first = 0, previous = -1;
+    for (const json& pair : b) {
+      if (!pair.is_array() || pair.size() != 2 || !pair[0].is_number_integer() ||
+          !(pair[1].is_number_unsigned() || (pair[1].is_number_integer() && pair[1].get<long long>() > 0))) {
+        Fail(where + ".buckets", "expected [bucket, count] pairs");
       }
-      counts.push_back(x.get<uint64_t>());
+      const long long bucket = pair[0].get<long long>();
+      if (bucket <= previous || bucket < 0 || bucket > std::numeric_limits<int>::max()) {
+        Fail(where + ".buckets", "buckets must be ascending non-negative integers");
+      }
+      if (counts.empty()) first = bucket;
+      if (bucket - first > 100000) Fail(where + ".buckets", "bucket out of range");
+      counts.resize(static_cast<size_t>(bucket - first) + 1, 0);
+      counts.back() = pair[1].get<uint64_t>();
+      previous = bucket;
     }
-    const long long first = Count(v, "first", where);
     LogHistogram h(scale);
-    if (first > std::numeric_limits<int>::max() ||
-        !h.Restore(static_cast<int>(first), std::move(counts), Text(v, "sum", where),
+    if (!h.Restore(static_cast<int>(first), std::move(counts), Text(v, "sum", where),
                    Real(v, "min", where), Real(v, "max", where)) ||
         h.count() != Count(v, "count", where)) {
       Fail(where, "inconsistent histogram");
@@ -253,10 +266,12 @@ void CellAccumulator::AddTiming(const TrialTiming& timing) {
   for (auto [layer, record] : {std::pair{&upper_, timing.upper}, std::pair{&lower_, timing.lower}}) {
     if (!record) continue;
     for (double us : record->solve_us) layer->wall_us.Add(us);
-    for (double us : record->batch_cpu_us_per_solve) layer->cpu_us_per_solve.Add(us);
-    for (double us : record->batch_preempted_us) layer->preempted_us.Add(us);
-    layer->cpu_us.Add(record->cpu_us);
-    layer->batch_wall_us.Add(record->wall_us);
+  }
+  if (const StepTiming* steps = timing.steps) {
+    for (double us : steps->cpu_us) clocks_.step_cpu_us.Add(us);
+    for (double us : steps->preempted_us) clocks_.step_preempted_us.Add(us);
+    clocks_.cpu_us.Add(steps->cpu_us_total);
+    clocks_.wall_us.Add(steps->wall_us_total);
   }
 }
 
@@ -296,11 +311,11 @@ void CellAccumulator::Merge(const CellAccumulator& o) {
     a->totals.failures += b->totals.failures;
     a->totals.not_converged += b->totals.not_converged;
     a->wall_us.Merge(b->wall_us);
-    a->cpu_us_per_solve.Merge(b->cpu_us_per_solve);
-    a->preempted_us.Merge(b->preempted_us);
-    a->cpu_us.Merge(b->cpu_us);
-    a->batch_wall_us.Merge(b->batch_wall_us);
   }
+  clocks_.step_cpu_us.Merge(o.clocks_.step_cpu_us);
+  clocks_.step_preempted_us.Merge(o.clocks_.step_preempted_us);
+  clocks_.cpu_us.Merge(o.clocks_.cpu_us);
+  clocks_.wall_us.Merge(o.clocks_.wall_us);
   errors_.insert(errors_.end(), o.errors_.begin(), o.errors_.end());
   std::sort(errors_.begin(), errors_.end(), [](const Error& a, const Error& b) { return a.trial < b.trial; });
   if (errors_.size() > kErrorsKept) errors_.resize(kErrorsKept);
@@ -317,11 +332,7 @@ json CellAccumulator::State() const {
                 {"iterations", l.totals.iterations},
                 {"failures", l.totals.failures},
                 {"not_converged", l.totals.not_converged},
-                {"wall_us", LogState(l.wall_us)},
-                {"cpu_us_per_solve", LogState(l.cpu_us_per_solve)},
-                {"preempted_us", LogState(l.preempted_us)},
-                {"cpu_us", l.cpu_us.ToString()},
-                {"batch_wall_us", l.batch_wall_us.ToString()}};
+                {"wall_us", LogState(l.wall_us)}};
   };
   json errors = json::array();
   for (const Error& e : errors_) {
@@ -360,6 +371,11 @@ json CellAccumulator::State() const {
             {"rms", LogState(rms_)},
             {"fault_peak", LogState(fault_peak_)}}},
           {"solver", {{"upper", layer(upper_)}, {"lower", layer(lower_)}}},
+          {"timing",
+           {{"step_cpu_us", LogState(clocks_.step_cpu_us)},
+            {"step_preempted_us", LogState(clocks_.step_preempted_us)},
+            {"cpu_us", clocks_.cpu_us.ToString()},
+            {"wall_us", clocks_.wall_us.ToString()}}},
           {"errors", errors}};
 }
 
@@ -411,13 +427,14 @@ CellAccumulator CellAccumulator::FromState(const json& state,
     layer->totals.failures = r.Count(l, "failures", where);
     layer->totals.not_converged = r.Count(l, "not_converged", where);
     layer->wall_us = r.Log(r.At(l, "wall_us", where), kMicrosecondScale, where + ".wall_us");
-    layer->cpu_us_per_solve =
-        r.Log(r.At(l, "cpu_us_per_solve", where), kMicrosecondScale, where + ".cpu_us_per_solve");
-    layer->preempted_us =
-        r.Log(r.At(l, "preempted_us", where), kMicrosecondScale, where + ".preempted_us");
-    layer->cpu_us = r.Sum(l, "cpu_us", where);
-    layer->batch_wall_us = r.Sum(l, "batch_wall_us", where);
   }
+  const json& timing = r.At(state, "timing", "");
+  a.clocks_.step_cpu_us =
+      r.Log(r.At(timing, "step_cpu_us", "timing"), kMicrosecondScale, "timing.step_cpu_us");
+  a.clocks_.step_preempted_us = r.Log(r.At(timing, "step_preempted_us", "timing"),
+                                      kMicrosecondScale, "timing.step_preempted_us");
+  a.clocks_.cpu_us = r.Sum(timing, "cpu_us", "timing");
+  a.clocks_.wall_us = r.Sum(timing, "wall_us", "timing");
   const json& errors = r.At(state, "errors", "");
   if (!errors.is_array()) r.Fail("errors", "expected a list");
   for (const json& x : errors) {
@@ -464,12 +481,11 @@ json CellAccumulator::Statistics() const {
                                                  static_cast<double>(l.totals.solves))
                                         : null}};
   };
-  const auto cpu = [&](const Layer& l) {
-    const double wall = l.batch_wall_us.value(), busy = l.cpu_us.value();
-    return json{{"per_solve", TimeStats(l.cpu_us_per_solve)},
-                {"preempted_fraction", wall > 0 ? Number(std::max(0.0, wall - busy) / wall) : null},
-                {"preempted_us_per_batch", TimeStats(l.preempted_us)}};
-  };
+  const double wall = clocks_.wall_us.value(), busy = clocks_.cpu_us.value();
+  const json cpu = {
+      {"per_step", TimeStats(clocks_.step_cpu_us)},
+      {"preempted_us_per_step", TimeStats(clocks_.step_preempted_us)},
+      {"preempted_fraction", wall > 0 ? Number(std::max(0.0, wall - busy) / wall) : null}};
   json out = {{"trials", completed_},
               {"invalid_trials", invalid_},
               {"failed_trials", failed_},
@@ -486,7 +502,7 @@ json CellAccumulator::Statistics() const {
                 {"rms", Stats(rms_)},
                 {"fault_peak", Stats(fault_peak_)}}},
               {"solve_time_us", {{"upper", TimeStats(upper_.wall_us)}, {"lower", TimeStats(lower_.wall_us)}}},
-              {"cpu_time_us", {{"upper", cpu(upper_)}, {"lower", cpu(lower_)}}},
+              {"cpu_time_us", cpu},
               {"solver", {{"upper", solver(upper_)}, {"lower", solver(lower_)}}},
               {"diverged", diverged_}};
   if (!errors_.empty()) {

@@ -47,7 +47,6 @@ json EventJson(const Event& e) {
 
 json LayerSolveJson(const LayerSolveRecord& r) {
   const SampleSummary s = Summarize(r.solve_us);
-  const SampleSummary cpu = Summarize(r.batch_cpu_us_per_solve);
   const double count = static_cast<double>(r.solve_us.size());
   return {{"count", s.count},
           {"mean_us", Number(s.mean)},
@@ -55,23 +54,30 @@ json LayerSolveJson(const LayerSolveRecord& r) {
           {"p95_us", Number(s.p95)},
           {"p99_us", Number(s.p99)},
           {"max_us", Number(s.max)},
-          // The thread's CPU time per solve, averaged over each batch (one
-          // layer, one step): preemption cannot inflate it.
-          {"cpu_us_per_solve",
-           {{"batches", cpu.count},
-            {"mean", Number(cpu.mean)},
-            {"p50", Number(cpu.p50)},
-            {"p95", Number(cpu.p95)},
-            {"p99", Number(cpu.p99)},
-            {"max", Number(cpu.max)}}},
-          {"cpu_us", Number(r.cpu_us)},
-          {"wall_us", Number(r.wall_us)},
-          {"preempted_fraction", Number(r.wall_us > 0 ? std::max(0.0, r.wall_us - r.cpu_us) / r.wall_us
-                                                      : std::nan(""))},
           {"mean_iterations", Number(count > 0 ? static_cast<double>(r.iterations) / count
                                                  : std::nan(""))},
           {"failures", r.failures},
           {"not_converged", r.not_converged}};
+}
+
+json StepTimingJson(const StepTiming& t) {
+  const auto stats = [](const std::vector<double>& v) {
+    const SampleSummary s = Summarize(v);
+    return json{{"mean", Number(s.mean)}, {"p50", Number(s.p50)}, {"p95", Number(s.p95)},
+                {"p99", Number(s.p99)}, {"max", Number(s.max)}};
+  };
+  json cpu = json::array(), preempted = json::array();
+  for (double x : t.cpu_us) cpu.push_back(Number(x));
+  for (double x : t.preempted_us) preempted.push_back(Number(x));
+  return {{"cpu_us", Number(t.cpu_us_total)},
+          {"wall_us", Number(t.wall_us_total)},
+          {"preempted_fraction",
+           Number(t.wall_us_total > 0
+                      ? std::max(0.0, t.wall_us_total - t.cpu_us_total) / t.wall_us_total
+                      : std::nan(""))},
+          {"step_cpu_us", stats(t.cpu_us)},
+          {"step_preempted_us", stats(t.preempted_us)},
+          {"steps", {{"cpu_us", cpu}, {"preempted_us", preempted}}}};
 }
 
 json TrialMetricsJson(const TrialMetrics& m) {
@@ -166,7 +172,8 @@ json RunToJson(const Scenario& scenario, const TrialOptions& options, const Tria
           {"shape_error", shape},
           {"events", events},
           {"metrics", TrialMetricsJson(r.metrics)},
-          {"solver", {{"upper", upper}, {"lower", LayerSolveJson(r.lower)}}}};
+          {"solver", {{"upper", upper}, {"lower", LayerSolveJson(r.lower)}}},
+          {"timing", StepTimingJson(r.timing)}};
 }
 
 std::string RunSummaryText(const Scenario& s, const TrialResult& r) {

@@ -65,6 +65,8 @@ struct FleetSimulation::Impl {
   int t = 0;
   bool diverged = false;
   TrialResult result;
+  bool clock_started = false;
+  double step_cpu0 = 0.0, step_wall0 = 0.0;
 
   Impl(const Scenario& scenario, const TrialOptions& opts, TrialWorkspace* ws)
       : s(scenario),
@@ -116,21 +118,8 @@ struct FleetSimulation::Impl {
     }
   }
 
-  // A batch of one layer's solves: its CPU and wall time (clock.h).
-  struct BatchClock {
-    double cpu0 = ThreadCpuMicroseconds(), wall0 = WallMicroseconds();
-    void Stop(int solves, LayerSolveRecord* rec) const {
-      const double cpu = ThreadCpuMicroseconds() - cpu0, wall = WallMicroseconds() - wall0;
-      rec->cpu_us += cpu;
-      rec->wall_us += wall;
-      rec->batch_cpu_us_per_solve.push_back(cpu / solves);
-      rec->batch_preempted_us.push_back(std::max(0.0, wall - cpu));
-    }
-  };
-
   // SPEC §6.2 steps 3-5 for every vessel.
   void PlanAll() {
-    const BatchClock clock;
     for (int i = 0; i < n; ++i) {
       const UpperLayerSolution& u =
           fleet[i].Plan(t, plant.state(i).pose, upper_solver, options.observe_upper);
@@ -138,7 +127,6 @@ struct FleetSimulation::Impl {
       result.upper.max_terminal_residual =
           std::max(result.upper.max_terminal_residual, u.terminal_residual);
     }
-    clock.Stop(n, &result.upper);
   }
 
   // Step 6: delivery through the network, verification on receipt, then
@@ -164,13 +152,11 @@ struct FleetSimulation::Impl {
   void ControlAndMove() {
     const double h = context.lower.dt_s;
     for (int q = 0; q < s.lower.substeps; ++q) {
-      const BatchClock clock;
       for (int i = 0; i < n; ++i) {
         const LowerLayerSolution& l =
             fleet[i].Control(t, q, plant.lower_velocity(i), lower_solver, options.observe_lower);
         RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower);
       }
-      clock.Stop(n, &result.lower);
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector2d tau = plant.ActuatorScale(i, t) * fleet[i].thrust();
         if (q == 0 && options.record_trace) result.vessels[i].lower_input.push_back(tau);
@@ -206,8 +192,25 @@ struct FleetSimulation::Impl {
     if (!finite || formation > s.success.diverged) diverged = true;
   }
 
+  // Closes the timing of the step that began at the last call, opens the
+  // next one.
+  void TickClocks() {
+    const double cpu = ThreadCpuMicroseconds(), wall = WallMicroseconds();
+    if (clock_started) {
+      const double step_cpu = cpu - step_cpu0, step_wall = wall - step_wall0;
+      result.timing.cpu_us.push_back(step_cpu);
+      result.timing.preempted_us.push_back(std::max(0.0, step_wall - step_cpu));
+      result.timing.cpu_us_total += step_cpu;
+      result.timing.wall_us_total += step_wall;
+    }
+    step_cpu0 = cpu;
+    step_wall0 = wall;
+    clock_started = true;
+  }
+
   bool Step() {
     if (t >= s.steps || diverged) return false;
+    TickClocks();
     for (size_t fi = 0; fi < s.faults.size(); ++fi) {
       const FaultConfig& f = s.faults[fi];
       if (f.start == t || (f.end == t && f.end < s.steps)) {
@@ -262,6 +265,8 @@ struct FleetSimulation::Impl {
   }
 
   TrialResult Finish() {
+    if (clock_started) TickClocks();
+    clock_started = false;
     std::vector<Declaration> declarations;
     for (const Event& e : result.events) {
       if (e.type == EventType::kLinkDeclaredFailed) {

@@ -298,7 +298,8 @@ std::string SweepSummaryText(const json& summary) {
   std::snprintf(line, sizeof line,
                 "%zu cells, %lld trials (%lld run here) on %d threads in %.1f s (%.1f trials/s)%s\n",
                 summary["cells"].size(), meta["trials"].get<long long>(),
-                meta["trials_run"].get<long long>(), meta["threads"].get<int>(),
+                meta["trials_run"].get<long long>(),
+                meta["threads"].is_number() ? meta["threads"].get<int>() : 0,
                 meta["wall_seconds"].is_null() ? 0.0 : meta["wall_seconds"].get<double>(),
                 meta["trials_per_second"].is_null() ? 0.0 : meta["trials_per_second"].get<double>(),
                 summary["complete"].get<bool>() ? "" : " -- INCOMPLETE (interrupted)");
@@ -332,6 +333,128 @@ std::string SweepSummaryText(const json& summary) {
   if (invalid > 0) text << "  " << invalid << " trials had an invalid drawn scenario\n";
   if (failed > 0) text << "  WARNING: " << failed << " trials failed with an internal error\n";
   return text.str();
+}
+
+json MergeSummaries(const std::vector<json>& summaries, const std::vector<std::string>& sources) {
+  if (summaries.empty()) throw std::invalid_argument("MergeSummaries: nothing to merge");
+  const auto need = [&](size_t i, bool ok, const std::string& path, const std::string& what) {
+    if (!ok) throw InputError(sources[i], path, what);
+  };
+  for (size_t i = 0; i < summaries.size(); ++i) {
+    const json& s = summaries[i];
+    need(i, s.is_object() && s.value("schema", "") == kSummarySchema, "schema",
+         std::string("not a ") + kSummarySchema + " document");
+    need(i, s.contains("meta") && s["meta"].is_object() && s["meta"].contains("sweep_hash") &&
+                s["meta"]["sweep_hash"].is_string() && s["meta"].contains("shard") &&
+                s["meta"]["shard"].is_string() && s["meta"].contains("trials_per_cell"),
+         "meta", "needs sweep_hash, shard and trials_per_cell");
+    need(i, s.contains("cells") && s["cells"].is_array(), "cells", "expected a list");
+  }
+  const json& first = summaries[0];
+  const std::string hash = first["meta"]["sweep_hash"];
+  long long shards = -1;
+  std::vector<bool> seen;
+  long long trials = 0, trials_run = 0, trials_resumed = 0;
+  double wall = 0.0, throughput = 0.0;
+  bool complete = true;
+  json merged_from = json::array();
+  std::vector<CellAccumulator> cells(first["cells"].size());
+  for (size_t i = 0; i < summaries.size(); ++i) {
+    const json& s = summaries[i];
+    const json& meta = s["meta"];
+    need(i, meta["sweep_hash"] == hash, "meta.sweep_hash",
+         "another sweep than " + sources[0] + " (hash " + meta["sweep_hash"].get<std::string>() +
+             " vs " + hash + "): only shards of one sweep merge");
+    need(i, meta["trials_per_cell"] == first["meta"]["trials_per_cell"], "meta.trials_per_cell",
+         "a different number of trials per cell than " + sources[0]);
+    need(i, s["cells"].size() == cells.size(), "cells", "a different number of cells than " + sources[0]);
+    const std::string shard = meta["shard"];
+    long long k = -1, n = -1;
+    if (std::sscanf(shard.c_str(), "%lld/%lld", &k, &n) != 2 || n < 1 || k < 0 || k >= n) {
+      need(i, false, "meta.shard", "expected K/N, got \"" + shard + "\"");
+    }
+    if (shards < 0) {
+      shards = n;
+      seen.assign(static_cast<size_t>(n), false);
+    }
+    need(i, n == shards, "meta.shard",
+         "shard " + shard + " is one of " + std::to_string(n) + ", the others of " +
+             std::to_string(shards) + ": the shards overlap");
+    need(i, !seen[static_cast<size_t>(k)], "meta.shard",
+         "shard " + shard + " appears twice: the shards overlap");
+    seen[static_cast<size_t>(k)] = true;
+    complete = complete && s.value("complete", false);
+    trials += meta.value("trials", 0LL);
+    trials_run += meta.value("trials_run", 0LL);
+    trials_resumed += meta.value("trials_resumed", 0LL);
+    if (meta.contains("wall_seconds") && meta["wall_seconds"].is_number()) {
+      wall = std::max(wall, meta["wall_seconds"].get<double>());
+    }
+    if (meta.contains("trials_per_second") && meta["trials_per_second"].is_number()) {
+      throughput += meta["trials_per_second"].get<double>();
+    }
+    merged_from.push_back({{"source", sources[i]},
+                           {"shard", shard},
+                           {"complete", s.value("complete", false)},
+                           {"threads", meta.value("threads", 0)},
+                           {"trials_run", meta.value("trials_run", 0LL)},
+                           {"wall_seconds", meta.contains("wall_seconds") ? meta["wall_seconds"] : json(nullptr)},
+                           {"git_commit", meta.value("git_commit", "")}});
+    for (size_t c = 0; c < cells.size(); ++c) {
+      const json& cell = s["cells"][c];
+      const std::string path = "cells[" + std::to_string(c) + "]";
+      need(i, cell.is_object() && cell.contains("params") && cell.contains("state"), path,
+           "needs params and state");
+      need(i, cell["params"] == first["cells"][c]["params"], path + ".params",
+           "differs from " + sources[0] + ": not the same sweep");
+      cells[c].Merge(CellAccumulator::FromState(cell["state"], sources[i], path + ".state"));
+    }
+  }
+  complete = complete && std::all_of(seen.begin(), seen.end(), [](bool b) { return b; });
+  json out_cells = json::array();
+  for (size_t c = 0; c < cells.size(); ++c) {
+    const json& cell = first["cells"][c];
+    json entry = {{"params", cell["params"]},
+                  {"detector", cell.value("detector", json(nullptr))},
+                  {"faults_per_trial", cell.value("faults_per_trial", 0)}};
+    entry.update(cells[c].Statistics());
+    bool stopped = false;
+    for (const json& s : summaries) stopped = stopped || s["cells"][c].value("stopped_by_rule", false);
+    entry["stopped_by_rule"] = stopped;
+    entry["state"] = cells[c].State();
+    out_cells.push_back(entry);
+  }
+  std::string shard_text;
+  for (size_t k = 0; k < seen.size(); ++k) {
+    if (!seen[k]) continue;
+    shard_text += (shard_text.empty() ? "" : ",") + std::to_string(k);
+  }
+  json meta = {{"version", ProjectVersion()},
+               {"git_commit", GitCommit()},
+               {"compiler", CompilerId()},
+               {"build_type", BuildType()},
+               {"ceres_version", CeresVersion()},
+               {"eigen_version", EigenVersion()},
+               {"threads", nullptr},
+               {"trials", trials},
+               {"trials_run", trials_run},
+               {"trials_resumed", trials_resumed},
+               // The longest shard (shards run side by side) and their summed rates.
+               {"wall_seconds", wall},
+               {"trials_per_second", throughput},
+               {"seed", first["meta"].value("seed", json(nullptr))},
+               {"trials_per_cell", first["meta"]["trials_per_cell"]},
+               {"sweep_hash", hash},
+               {"shard", shards == 1 ? std::string("0/1")
+                                     : shard_text + "/" + std::to_string(shards)},
+               {"merged_from", merged_from}};
+  json summary = {{"schema", kSummarySchema},
+                  {"complete", complete},
+                  {"meta", meta},
+                  {"sweep", first.value("sweep", json(nullptr))},
+                  {"cells", out_cells}};
+  summary["roc"] = RocCurves(summary["cells"]);
+  return summary;
 }
 
 TrialMetrics TrialMetricsFromJson(const json& m, const std::string& source) {

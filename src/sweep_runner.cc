@@ -285,6 +285,7 @@ SweepResult RunSweep(const SweepSpec& spec,
       if (record.status == TrialStatus::kCompleted) {
         timing.upper = &trial_result.upper;
         timing.lower = &trial_result.lower;
+        timing.steps = &trial_result.timing;
       }
       {
         std::lock_guard<std::mutex> lock(stripes[static_cast<size_t>(cell) % stripes.size()]);

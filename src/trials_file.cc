@@ -70,40 +70,76 @@ void ReadTrialLines(const std::string& path,
   });
 }
 
-void SortTrialsFile(const std::string& path, long long trials_per_cell) {
+void WriteSortedTrials(const std::vector<std::string>& inputs,
+                       const std::string& out,
+                       bool refuse_overlap) {
   struct Entry {
-    long long flat, offset, length;
+    long long cell, trial;
+    size_t file;
+    long long offset, length;
   };
   std::vector<Entry> index;
-  ForEachCompleteLine(path, [&](const std::string& text, long long offset, long long) {
-    const json line = json::parse(text, nullptr, /*allow_exceptions=*/false);
-    if (line.is_discarded() || !line.is_object() || !line.contains("cell") ||
-        !line.contains("trial") || !line["cell"].is_number_integer() ||
-        !line["trial"].is_number_integer()) {
-      return;  // not a trial line: dropped
-    }
-    const long long flat =
-        line["cell"].get<long long>() * trials_per_cell + line["trial"].get<long long>();
-    index.push_back({flat, offset, static_cast<long long>(text.size())});
+  std::string hash;
+  std::string hash_source;
+  for (size_t f = 0; f < inputs.size(); ++f) {
+    ForEachCompleteLine(inputs[f], [&](const std::string& text, long long offset, long long number) {
+      const json line = json::parse(text, nullptr, /*allow_exceptions=*/false);
+      if (line.is_discarded() || !line.is_object() || !line.contains("cell") ||
+          !line.contains("trial") || !line["cell"].is_number_integer() ||
+          !line["trial"].is_number_integer()) {
+        return;  // not a trial line: dropped
+      }
+      const std::string source = inputs[f] + ":" + std::to_string(number);
+      if (refuse_overlap) {
+        const std::string h = line.value("sweep_hash", "");
+        if (hash_source.empty()) {
+          hash = h;
+          hash_source = source;
+        } else if (h != hash) {
+          throw InputError(source, "sweep_hash",
+                           "belongs to another sweep than " + hash_source + " (hash " + h +
+                               " vs " + hash + ")");
+        }
+      }
+      index.push_back({line["cell"].get<long long>(), line["trial"].get<long long>(), f, offset,
+                       static_cast<long long>(text.size())});
+    });
+  }
+  std::stable_sort(index.begin(), index.end(), [](const Entry& a, const Entry& b) {
+    return a.cell != b.cell ? a.cell < b.cell : a.trial < b.trial;
   });
-  std::stable_sort(index.begin(), index.end(),
-                   [](const Entry& a, const Entry& b) { return a.flat < b.flat; });
-  index.erase(std::unique(index.begin(), index.end(),
-                          [](const Entry& a, const Entry& b) { return a.flat == b.flat; }),
-              index.end());
-  std::ifstream in(path, std::ios::binary);
-  if (!in.is_open()) throw std::runtime_error("cannot read " + path);
-  WriteFileAtomically(path, [&](std::ostream& out) {
+  std::vector<Entry> kept;
+  kept.reserve(index.size());
+  for (const Entry& e : index) {
+    if (!kept.empty() && kept.back().cell == e.cell && kept.back().trial == e.trial) {
+      if (refuse_overlap && kept.back().file != e.file) {
+        throw InputError(inputs[e.file], "",
+                         "cell " + std::to_string(e.cell) + " trial " + std::to_string(e.trial) +
+                             " is also in " + inputs[kept.back().file] + ": the shards overlap");
+      }
+      continue;
+    }
+    kept.push_back(e);
+  }
+  std::vector<std::ifstream> files;
+  for (const std::string& input : inputs) {
+    files.emplace_back(input, std::ios::binary);
+    if (!files.back().is_open()) throw std::runtime_error("cannot read " + input);
+  }
+  WriteFileAtomically(out, [&](std::ostream& stream) {
     std::string buffer;
-    for (const Entry& e : index) {
+    for (const Entry& e : kept) {
+      std::ifstream& in = files[e.file];
       buffer.resize(static_cast<size_t>(e.length));
       in.seekg(e.offset);
       in.read(buffer.data(), e.length);
-      if (!in) throw std::runtime_error("cannot read " + path);
-      out.write(buffer.data(), e.length);
-      out.put('\n');
+      if (!in) throw std::runtime_error("cannot read " + inputs[e.file]);
+      stream.write(buffer.data(), e.length);
+      stream.put('\n');
     }
   });
 }
+
+void SortTrialsFile(const std::string& path) { WriteSortedTrials({path}, path, false); }
 
 }  // namespace usvdmpc

@@ -69,12 +69,8 @@ json Deterministic(json summary) {
   for (json& cell : summary["cells"]) {
     cell.erase("solve_time_us");
     cell.erase("cpu_time_us");
-    for (const char* layer : {"upper", "lower"}) {
-      json& l = cell["state"]["solver"][layer];
-      for (const char* key : {"wall_us", "cpu_us_per_solve", "preempted_us", "cpu_us", "batch_wall_us"}) {
-        l.erase(key);
-      }
-    }
+    for (const char* layer : {"upper", "lower"}) cell["state"]["solver"][layer].erase("wall_us");
+    cell["state"].erase("timing");
   }
   return summary;
 }
@@ -332,7 +328,7 @@ TEST(SweepRunTest, SummaryIndependentOfThreadsAndOrder) {
   EXPECT_EQ(pv["detection"]["ci95"].size(), 2u);
   EXPECT_TRUE(pv["detection"]["late"]["rate"].is_number());
   EXPECT_EQ(pv["solve_time_us"]["upper"]["count"], 3 * 8 * 6);  // trials × steps × vessels
-  EXPECT_EQ(pv["cpu_time_us"]["upper"]["per_solve"]["count"], 3 * 8);  // one batch per step
+  EXPECT_EQ(pv["cpu_time_us"]["per_step"]["count"], 3 * 8);  // trials × steps
   const json& decentralized = s1["cells"][1];
   EXPECT_TRUE(decentralized["detector"].is_null());
   EXPECT_TRUE(decentralized["detection"]["rate"].is_null());

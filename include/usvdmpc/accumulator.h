@@ -44,11 +44,12 @@ struct TrialRecord {
   LayerTotals upper, lower;
 };
 
-// The solve times of one trial, for the accumulator (wall per solve, CPU per
-// solve of each batch, preempted time of each batch).
+// The solve times of one trial, for the accumulator: wall time per solve and
+// CPU and preempted time per step.
 struct TrialTiming {
   const LayerSolveRecord* upper = nullptr;
   const LayerSolveRecord* lower = nullptr;
+  const StepTiming* steps = nullptr;
 };
 
 class CellAccumulator {
@@ -88,10 +89,12 @@ class CellAccumulator {
   struct Layer {
     LayerTotals totals;
     LogHistogram wall_us{kMicrosecondScale};
-    LogHistogram cpu_us_per_solve{kMicrosecondScale};
-    LogHistogram preempted_us{kMicrosecondScale};
+  };
+  struct Clocks {
+    LogHistogram step_cpu_us{kMicrosecondScale};
+    LogHistogram step_preempted_us{kMicrosecondScale};
     FixedPointSum cpu_us{kMicrosecondScale.sum_unit};
-    FixedPointSum batch_wall_us{kMicrosecondScale.sum_unit};
+    FixedPointSum wall_us{kMicrosecondScale.sum_unit};
   };
   struct Error {
     long long trial;
@@ -111,6 +114,7 @@ class CellAccumulator {
   LogHistogram peak_{kLengthScale}, final_{kLengthScale}, rms_{kLengthScale},
       fault_peak_{kLengthScale};
   Layer upper_, lower_;
+  Clocks clocks_;
   std::vector<Error> errors_;  // the lowest trial indices, at most kErrorsKept
 };
 

@@ -3,7 +3,7 @@
 // and the thread's CPU time, which preemption cannot inflate but which costs
 // about 1.3 µs a read on this VM (a system call) — more than half of the
 // reference solver's whole upper solve. So wall time is read around every
-// solve, CPU time only around each batch of solves (one layer, one step).
+// solve, CPU time once per step (simulation.h StepTiming).
 #pragma once
 
 #include <time.h>

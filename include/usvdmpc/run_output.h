@@ -21,6 +21,9 @@ nlohmann::json LayerSolveJson(const LayerSolveRecord& record);
 
 nlohmann::json TrialMetricsJson(const TrialMetrics& metrics);
 
+// The thread CPU and wall time of the trial and of each step.
+nlohmann::json StepTimingJson(const StepTiming& timing);
+
 // A few lines for the terminal: convergence, faults, declarations, timing.
 std::string RunSummaryText(const Scenario& scenario, const TrialResult& result);
 

@@ -61,15 +61,18 @@ struct LayerSolveRecord {
   int failures = 0;
   int not_converged = 0;  // iteration cap reached (result still used)
   double max_terminal_residual = 0.0;  // upper layer only
-  // One entry per batch (the layer's solves of one step, or of one lower
-  // period with lower.substeps > 1): the thread's CPU time of the batch
-  // divided by its solves, and the batch's wall time minus its CPU time
-  // (time the thread was not running: preemption, page faults served by
-  // others).
-  std::vector<double> batch_cpu_us_per_solve;
-  std::vector<double> batch_preempted_us;
-  double cpu_us = 0.0;   // sum of the batches' CPU time
-  double wall_us = 0.0;  // sum of the batches' wall time
+};
+
+// The thread's CPU time and the wall time of each step (clock.h): one CPU
+// clock read per step keeps them under 1% of a trial, where a read around
+// every solve would cost more than a reference-solver solve. wall - CPU is
+// the time the thread did not run (preemption by other processes), so a
+// summary can say how much of a solve-time tail is the machine's.
+struct StepTiming {
+  std::vector<double> cpu_us;        // per step run
+  std::vector<double> preempted_us;  // per step: max(0, wall - CPU)
+  double cpu_us_total = 0.0;
+  double wall_us_total = 0.0;
 };
 
 struct TrialResult {
@@ -79,6 +82,7 @@ struct TrialResult {
   std::vector<VesselTrace> vessels;     // empty unless record_trace
   std::vector<Event> events;
   LayerSolveRecord upper, lower;
+  StepTiming timing;
   TrialMetrics metrics;
 };
 

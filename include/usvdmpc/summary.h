@@ -59,6 +59,15 @@ nlohmann::ordered_json TrialLineJson(const SweepSpec& spec, const TrialRecord& r
 // A few lines for the terminal.
 std::string SweepSummaryText(const nlohmann::json& summary);
 
+// Joins the summaries of the shards of one sweep (`usvdmpc sweep --shard
+// K/N`): their cells' states are merged exactly, and statistics and ROC are
+// recomputed from them, so the result equals the unsharded summary (`meta`
+// and solve times aside). Refuses (InputError naming the file and path)
+// summaries of different sweeps (hash, trials, cells) and shards that
+// overlap (the same K twice, different N, or an unsharded summary).
+nlohmann::json MergeSummaries(const std::vector<nlohmann::json>& summaries,
+                              const std::vector<std::string>& sources);
+
 // TrialMetrics back from a line's `metrics` (exact: doubles round-trip).
 // Throws InputError naming `source` and the path.
 TrialMetrics TrialMetricsFromJson(const nlohmann::json& metrics, const std::string& source);

@@ -9,6 +9,7 @@
 #include <functional>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -42,10 +43,17 @@ class TrialsJournal {
 void ReadTrialLines(const std::string& path,
                     const std::function<void(const nlohmann::json&, long long)>& on_line);
 
-// Rewrites `path` atomically with its lines sorted by (cell, trial), keeping
-// for each flat index cell·trials_per_cell + trial only its first complete
-// line; lines that are not trial lines are dropped. Holds 16 bytes per line
-// in memory (an index), not the lines.
-void SortTrialsFile(const std::string& path, long long trials_per_cell);
+// Writes `out` atomically with the trial lines of `inputs` sorted by
+// (cell, trial); lines that are not trial lines, and torn last lines, are
+// dropped. With `refuse_overlap` a (cell, trial) found in two inputs, or two
+// sweep hashes, is an InputError naming the file and line; otherwise the
+// first line of a (cell, trial) is kept. Holds 32 bytes per line in memory
+// (an index), not the lines. `out` may be one of the inputs.
+void WriteSortedTrials(const std::vector<std::string>& inputs,
+                       const std::string& out,
+                       bool refuse_overlap);
+
+// WriteSortedTrials({path}, path, false): the end of a sweep.
+void SortTrialsFile(const std::string& path);
 
 }  // namespace usvdmpc
