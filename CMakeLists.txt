@@ -14,6 +14,8 @@ find_package(Ceres 2.0 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.9 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+# Optional: sweeps over MPI ranks (`usvdmpc sweep --mpi`).
+find_package(MPI COMPONENTS CXX)
 
 set(USVDMPC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow)
 if(USVDMPC_SANITIZERS)
@@ -44,6 +46,13 @@ target_link_libraries(usvdmpc
 # allocation per cost evaluation); see bench/README.md for the measurement.
 target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)
 target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
+if(MPI_CXX_FOUND)
+  target_compile_definitions(usvdmpc PRIVATE USVDMPC_HAVE_MPI=1)
+  target_link_libraries(usvdmpc PRIVATE MPI::MPI_CXX)
+  message(STATUS "usvdmpc: MPI ${MPI_CXX_VERSION} found: sweep --mpi enabled")
+else()
+  message(STATUS "usvdmpc: MPI not found: sweep --mpi disabled")
+endif()
 
 # Tools of the tests and benchmarks (recorded layer instances); not part of
 # the library users link.

@@ -8,6 +8,7 @@
 #include "usvdmpc/scenario_io.h"
 #include "usvdmpc/summary.h"
 #include "usvdmpc/sweep.h"
+#include "usvdmpc/sweep_mpi.h"
 #include "usvdmpc/sweep_runner.h"
 #include "usvdmpc/trials_file.h"
 
@@ -15,7 +16,7 @@ namespace usvdmpc::cli {
 
 const char* const kSweepUsage =
     "usage: usvdmpc sweep SWEEP.json --out FILE [--trials-out FILE.jsonl] [--threads N]\n"
-    "                     [--trials N] [--shard K/N] [--resume] [--no-progress]\n"
+    "                     [--trials N] [--shard K/N] [--resume] [--mpi] [--no-progress]\n"
     "  Runs every cell of the sweep's grid `trials` times in parallel and writes the\n"
     "  usvdmpc.summary/2 document (--out - to standard output). --trials-out appends one\n"
     "  usvdmpc.trial/2 line per finished trial as it completes and sorts the file at the\n"
@@ -23,9 +24,15 @@ const char* const kSweepUsage =
     "  hash) and runs only the missing trials; --trials N overrides the file's count (it\n"
     "  may extend a resumed sweep); --shard K/N runs shard K (0-based) of N, to be joined\n"
     "  with `usvdmpc merge`. SIGINT or SIGTERM: no new trial starts, the running ones\n"
-    "  finish, the summary is written with \"complete\": false, exit 130 or 143.\n";
+    "  finish, the summary is written with \"complete\": false, exit 130 or 143.\n"
+    "  --mpi (under mpirun, when built with MPI): rank 0 hands out blocks of trials to the\n"
+    "  other ranks and writes the outputs; the summary equals one process's.\n";
 
 namespace {
+
+// Trials a rank gets at a time under --mpi: enough to keep its threads busy
+// between messages, few enough to balance the ranks at the end.
+constexpr int kMpiBlock = 16;
 
 std::atomic<bool> g_stop{false};
 volatile std::sig_atomic_t g_signal = 0;
@@ -76,30 +83,6 @@ Shard ParseShard(const std::string& text) {
   return shard;
 }
 
-TrialRecord RecordFromLine(const nlohmann::json& line, const std::string& source) {
-  TrialRecord r;
-  r.cell = line["cell"].get<long long>();
-  r.trial = line["trial"].get<long long>();
-  const std::string status = line.value("status", "");
-  if (status == "completed") {
-    r.status = TrialStatus::kCompleted;
-    r.metrics = TrialMetricsFromJson(line["metrics"], source);
-    for (auto [totals, name] : {std::pair{&r.upper, "upper"}, std::pair{&r.lower, "lower"}}) {
-      const nlohmann::json& s = line.at("solver").at(name);
-      totals->solves = s.at("solves").get<long long>();
-      totals->iterations = s.at("iterations").get<long long>();
-      totals->failures = s.at("failures").get<long long>();
-      totals->not_converged = s.at("not_converged").get<long long>();
-    }
-  } else if (status == "invalid" || status == "failed") {
-    r.status = status == "invalid" ? TrialStatus::kInvalid : TrialStatus::kFailed;
-    r.error = line.value("error", "");
-  } else {
-    throw InputError(source, "status", "unknown trial status \"" + status + "\"");
-  }
-  return r;
-}
-
 // Reads the trials a previous run of this sweep finished into `done` and
 // the cells' accumulators; refuses lines of another sweep.
 long long ResumeFrom(const std::string& file,
@@ -133,12 +116,7 @@ long long ResumeFrom(const std::string& file,
     if (trial >= spec.trials) return;  // beyond a smaller --trials: not part of this run
     const long long flat = cell * spec.trials + trial;
     if (!shard.Owns(spec, flat) || done->Contains(flat)) return;
-    TrialRecord record;
-    try {
-      record = RecordFromLine(line, source);
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(source, "", std::string("malformed trial line: ") + e.what());
-    }
+    const TrialRecord record = TrialRecordFromJson(line, source);
     (*cells)[static_cast<size_t>(cell)].Add(record);
     done->Insert(flat);
     ++resumed;
@@ -151,7 +129,7 @@ long long ResumeFrom(const std::string& file,
 int Sweep(const std::vector<std::string>& args) {
   std::string sweep_file, out, trials_out;
   SweepRunOptions options;
-  bool progress = true, resume = false;
+  bool progress = true, resume = false, mpi = false;
   long long trials_override = 0;
   for (size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
@@ -171,6 +149,8 @@ int Sweep(const std::vector<std::string>& args) {
       options.shard = ParseShard(FlagValue(args, &i));
     } else if (a == "--resume") {
       resume = true;
+    } else if (a == "--mpi") {
+      mpi = true;
     } else if (a == "--no-progress") {
       progress = false;
     } else if (!a.empty() && a[0] == '-') {
@@ -187,42 +167,73 @@ int Sweep(const std::vector<std::string>& args) {
   if (resume && trials_out.empty()) {
     throw UsageError("--resume needs --trials-out: the trials file it resumes from");
   }
+  if (mpi && !MpiBuilt()) {
+    throw UsageError("--mpi: this usvdmpc was built without MPI (install libopenmpi-dev and "
+                     "rebuild)");
+  }
+  std::unique_ptr<MpiSession> session;
+  if (mpi) session = std::make_unique<MpiSession>();
+  const bool root = !session || session->root();
   SweepSpec spec = LoadSweep(sweep_file);
   if (trials_override > 0) {
-    if (trials_override > std::numeric_limits<int>::max()) {
-      throw InputError("--trials", "", "at most 10000000 trials per cell");
+    if (trials_override > kMaxTrialsPerCell ||
+        trials_override * CellCount(spec) > kMaxTotalTrials) {
+      throw InputError("--trials", "",
+                       std::to_string(trials_override) + " trials per cell x " +
+                           std::to_string(CellCount(spec)) + " cells is above the caps (" +
+                           std::to_string(kMaxTrialsPerCell) + " per cell, " +
+                           std::to_string(kMaxTotalTrials) + " in all)");
     }
     spec.trials = static_cast<int>(trials_override);
     spec.as_given["trials"] = spec.trials;  // the summary echoes what ran
     if (spec.stop) spec.stop->every = std::min(spec.stop->every, spec.trials);
   }
   ValidateSweep(spec);
-  // Outputs are checked now, not after an hour of trials.
+  // Outputs are checked now, not after an hour of trials; under MPI by rank
+  // 0, and the other ranks leave with it.
   std::vector<std::string> inputs = {sweep_file};
   if (spec.base_source != spec.source) inputs.push_back(spec.base_source);
-  CheckOutputFiles({out, trials_out}, inputs);
+  if (session) {
+    bool ok = true;
+    if (root) {
+      try {
+        CheckOutputFiles({out, trials_out}, inputs);
+      } catch (const InputError&) {
+        session->Agree(false);
+        throw;
+      }
+    }
+    ok = session->Agree(ok);
+    if (!ok) return kExitBadInput;
+  } else {
+    CheckOutputFiles({out, trials_out}, inputs);
+  }
 
   std::vector<CellAccumulator> cells(static_cast<size_t>(CellCount(spec)));
   TrialSet done(TotalTrials(spec));
   SweepRunInfo info;
   info.shard = options.shard;
-  if (resume) {
+  info.ranks = session ? session->size() : 1;
+  if (resume && root) {
     info.trials_resumed = ResumeFrom(trials_out, spec, options.shard, &done, &cells);
     options.done = &done;
   }
   std::unique_ptr<TrialsJournal> journal;
-  if (!trials_out.empty()) {
+  if (!trials_out.empty() && root) {
     journal = std::make_unique<TrialsJournal>(trials_out, /*truncate=*/!resume);
     options.on_trial = [&](const TrialRecord& record, const TrialTiming&) {
       journal->Append(TrialLineJson(spec, record).dump());
     };
   }
-  options.progress = ProgressReporter::ModeFor(progress, stderr);
+  options.progress = root ? ProgressReporter::ModeFor(progress, stderr)
+                          : ProgressReporter::Mode::kNone;
   options.stop = &g_stop;
   SweepResult result;
   {
     const SignalGuard guard;
-    result = RunSweep(spec, options, std::move(cells));
+    result = session ? RunSweepMpi(*session, spec, options, std::move(cells), kMpiBlock)
+                     : RunSweep(spec, options, std::move(cells));
+    if (!root) return 0;
     // Signals from here on only set the flag: the outputs are written whole.
     info.threads = result.threads;
     info.trials_run = result.trials_run;

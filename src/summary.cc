@@ -218,6 +218,7 @@ json SweepSummaryJson(const SweepSpec& spec,
                {"ceres_version", CeresVersion()},
                {"eigen_version", EigenVersion()},
                {"threads", info.threads},
+               {"ranks", info.ranks},
                {"trials", trials},
                {"trials_run", info.trials_run},
                {"trials_resumed", info.trials_resumed},
@@ -239,6 +240,53 @@ json SweepSummaryJson(const SweepSpec& spec,
   return summary;
 }
 
+ordered_json TrialRecordJson(const TrialRecord& r) {
+  ordered_json out;
+  out["status"] = ToString(r.status);
+  if (!r.error.empty()) out["error"] = r.error;
+  if (r.status == TrialStatus::kCompleted) {
+    out["metrics"] = ordered_json(TrialMetricsJson(r.metrics));
+    const auto layer = [](const LayerTotals& t) {
+      return ordered_json{{"solves", t.solves},
+                          {"iterations", t.iterations},
+                          {"failures", t.failures},
+                          {"not_converged", t.not_converged}};
+    };
+    out["solver"] = {{"upper", layer(r.upper)}, {"lower", layer(r.lower)}};
+  } else {
+    out["metrics"] = nullptr;
+  }
+  return out;
+}
+
+TrialRecord TrialRecordFromJson(const json& line, const std::string& source) {
+  TrialRecord r;
+  try {
+    r.cell = line.at("cell").get<long long>();
+    r.trial = line.at("trial").get<long long>();
+    const std::string status = line.value("status", "");
+    if (status == "completed") {
+      r.status = TrialStatus::kCompleted;
+      r.metrics = TrialMetricsFromJson(line.at("metrics"), source);
+      for (auto [totals, name] : {std::pair{&r.upper, "upper"}, std::pair{&r.lower, "lower"}}) {
+        const json& s = line.at("solver").at(name);
+        totals->solves = s.at("solves").get<long long>();
+        totals->iterations = s.at("iterations").get<long long>();
+        totals->failures = s.at("failures").get<long long>();
+        totals->not_converged = s.at("not_converged").get<long long>();
+      }
+    } else if (status == "invalid" || status == "failed") {
+      r.status = status == "invalid" ? TrialStatus::kInvalid : TrialStatus::kFailed;
+      r.error = line.value("error", "");
+    } else {
+      throw InputError(source, "status", "unknown trial status \"" + status + "\"");
+    }
+  } catch (const json::exception& e) {
+    throw InputError(source, "", std::string("malformed trial record: ") + e.what());
+  }
+  return r;
+}
+
 ordered_json TrialLineJson(const SweepSpec& spec, const TrialRecord& r) {
   const TrialDocument doc = MakeTrialDocument(spec, r.cell, static_cast<uint64_t>(r.trial));
   ordered_json line;
@@ -251,20 +299,7 @@ ordered_json TrialLineJson(const SweepSpec& spec, const TrialRecord& r) {
   line["seed"] = spec.seed;
   line["draws"] = ordered_json(doc.draws);
   if (!doc.not_applied.empty()) line["draws_not_applied"] = doc.not_applied;
-  line["status"] = ToString(r.status);
-  if (!r.error.empty()) line["error"] = r.error;
-  if (r.status == TrialStatus::kCompleted) {
-    line["metrics"] = ordered_json(TrialMetricsJson(r.metrics));
-    const auto layer = [](const LayerTotals& t) {
-      return ordered_json{{"solves", t.solves},
-                          {"iterations", t.iterations},
-                          {"failures", t.failures},
-                          {"not_converged", t.not_converged}};
-    };
-    line["solver"] = {{"upper", layer(r.upper)}, {"lower", layer(r.lower)}};
-  } else {
-    line["metrics"] = nullptr;
-  }
+  line.update(TrialRecordJson(r));
   line["scenario"] = ordered_json(doc.scenario);
   return line;
 }

@@ -21,11 +21,6 @@ using nlohmann::ordered_json;
 
 namespace {
 
-// Limits that keep a mistyped sweep from asking for absurd work or memory.
-constexpr int kMaxTrialsPerCell = 10'000'000;
-constexpr long long kMaxCells = 1'000'000;
-constexpr long long kMaxTotalTrials = 100'000'000;
-
 const char* const kSweepKeys[] = {"scenario", "seed", "trials",     "grid", "random",
                                   "stop",     "name", "description"};
 

@@ -25,6 +25,7 @@ struct SweepRunInfo {
   double wall_seconds = 0.0;
   bool complete = true;
   Shard shard;
+  int ranks = 1;  // MPI ranks (1: one process)
 };
 
 // usvdmpc.summary/2: `schema`, `complete`, `meta` (build, run and the sweep
@@ -67,6 +68,12 @@ std::string SweepSummaryText(const nlohmann::json& summary);
 // overlap (the same K twice, different N, or an unsharded summary).
 nlohmann::json MergeSummaries(const std::vector<nlohmann::json>& summaries,
                               const std::vector<std::string>& sources);
+
+// A trial record as JSON (status, error, metrics, solver totals; no
+// scenario) and back: what resume reads from trial lines and what MPI ranks
+// send. TrialRecordFromJson throws InputError naming `source`.
+nlohmann::ordered_json TrialRecordJson(const TrialRecord& record);
+TrialRecord TrialRecordFromJson(const nlohmann::json& line, const std::string& source);
 
 // TrialMetrics back from a line's `metrics` (exact: doubles round-trip).
 // Throws InputError naming `source` and the path.

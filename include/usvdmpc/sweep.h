@@ -30,6 +30,12 @@
 
 namespace usvdmpc {
 
+// Limits that keep a mistyped sweep from asking for absurd work or memory
+// (a sweep beyond them is bad input, never silently cut).
+inline constexpr int kMaxTrialsPerCell = 10'000'000;
+inline constexpr long long kMaxCells = 1'000'000;
+inline constexpr long long kMaxTotalTrials = 100'000'000;
+
 // One grid key: a scenario path and the values the cells take there.
 struct GridAxis {
   std::string path;
