@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Algorithms 1, 2 and 3 side by side on one scenario (paper Figs. 10-12), from their run files.
 
-Give the usvdmpc.run/1 files of the same scenario run with the algorithms to compare (any
+Give the usvdmpc.run/2 files of the same scenario run with the algorithms to compare (any
 order; each file's scenario.algorithm says which it is). Writes algorithms_<scenario>.png:
 left, each algorithm's trajectories in the plane, one panel per algorithm; right, the formation
 error of all of them against step, and the cross-track slot error of the vessels that receive
@@ -40,6 +40,11 @@ def _outcome(run):
     parts = ["success" if m.get("success") else "failure"]
     if m.get("false_alarms"):
         parts.append(f"{m['false_alarms']} false alarms")
+    late = sum(1 for f in m.get("faults") or [] if f.get("detected_late"))
+    if late:
+        parts.append(f"{late} fault{'s' if late > 1 else ''} seen only late")
+    if m.get("isolated_vessels"):
+        parts.append(f"{m['isolated_vessels']} isolated")
     rec = [f.get("recovery_steps") for f in m.get("faults") or []]
     if rec:
         parts.append("recovery " + "/".join(io.fmt(r) for r in rec) + " steps")
@@ -178,7 +183,7 @@ def plot_compare(runs, out_dir, name=None, marker_every=14):
 def main():
     parser = io.make_parser(__doc__.split("\n")[0], __doc__.split("\n", 1)[1])
     parser.add_argument("runs", nargs="+", metavar="RUN.json",
-                        help="usvdmpc.run/1 files of one scenario, one per algorithm (2 or 3)")
+                        help="usvdmpc.run/2 files of one scenario, one per algorithm (2 or 3)")
     parser.add_argument("--out-dir", required=True, help="directory for the PNG (created)")
     parser.add_argument("--name", help="file name instead of algorithms_<scenario>.png")
     parser.add_argument("--marker-every", type=int, default=14, metavar="STEPS",

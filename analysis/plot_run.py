@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""The paper's figures from one `usvdmpc run` output (usvdmpc.run/1).
+"""The paper's figures from one `usvdmpc run` output (usvdmpc.run/2).
 
 For each RUN.json it writes, into --out-dir (TAG = scenario name, algorithm, plant if dynamic):
   trajectory_TAG.png       trajectories in the plane, markers every 14 steps, the formation
@@ -9,7 +9,8 @@ For each RUN.json it writes, into --out-dir (TAG = scenario name, algorithm, pla
                            detections and backup switches marked; slot error per vessel in
                            along-track, cross-track and heading (Fig. 6)
   upper_input_TAG.png      upper-layer inputs u, v, r = u*(0|t) per vessel (Fig. 7)
-  lower_output_TAG.png     vessel velocity u, v, r per vessel (Fig. 8)
+  lower_output_TAG.png     the lower layer's velocity state u, v, r per vessel (lower_output[],
+                           Fig. 8), the upper-layer command it tracks dotted
   lower_input_TAG.png      lower-layer inputs tau_u, tau_r per vessel (Fig. 9)
   residuals_TAG.png        post-verification residuals r_ij at each receiver against sigma
                            (only for runs with post-verification)
@@ -195,6 +196,9 @@ def _facts(run):
         text = f"Fault {i} ({io.fault_short(fault)}): "
         if f.get("detected") is True:
             text += f"detected after {io.fmt(f.get('detection_delay'))} steps, "
+        elif f.get("detected_late") is True:
+            text += (f"seen only {io.fmt(f.get('late_after_end'))} steps after it stopped (late, not a "
+                     f"detection), ")
         elif f.get("detected") is False:
             text += "not detected, "
         if window:
@@ -205,6 +209,12 @@ def _facts(run):
         out.append(text)
     if io.finite(m.get("false_alarms")) and m["false_alarms"] > 0:
         out.append(f"{m['false_alarms']} false alarms.")
+    ex = m.get("excursions") or []
+    if ex:
+        out.append(f"{len(ex)} excursion{'s' if len(ex) > 1 else ''} out of band after converging, the longest "
+                   f"{io.fmt(m.get('longest_excursion'))} steps" + (", one still open at the end" if m.get("unrecovered") else "") + ".")
+    if io.finite(m.get("isolated_vessels")) and m["isolated_vessels"] > 0:
+        out.append(f"{m['isolated_vessels']} follower(s) isolated at the end (no healthy sender).")
     return " ".join(out)
 
 
@@ -219,13 +229,17 @@ def _metrics_text(run):
              f"final E         {io.fmt(m.get('final_formation_error'))} L",
              f"peak E after it {io.fmt(m.get('peak_formation_error'))} L",
              f"RMS E           {io.fmt(m.get('rms_formation_error'))} L",
+             f"excursions      {len(m.get('excursions') or [])}, longest {io.fmt(m.get('longest_excursion'))}"
+             + (" (open)" if m.get("unrecovered") else ""),
              f"false alarms    {io.fmt(m.get('false_alarms'))}",
+             f"isolated        {io.fmt(m.get('isolated_vessels'))}",
              f"success         {io.fmt(m.get('success'))}"]
     for i, f in enumerate(m.get("faults") or []):
-        lines.append(f"fault {i}: detected {io.fmt(f.get('detected'))},")
-        lines.append(f"  delay {io.fmt(f.get('detection_delay'))}, recovery "
-                     f"{io.fmt(f.get('recovery_steps'))} steps,")
-        lines.append(f"  peak E {io.fmt(f.get('peak_formation_error'), 2)} L")
+        lines.append(f"fault {i}: detected {io.fmt(f.get('detected'))}, late {io.fmt(f.get('detected_late'))},")
+        lines.append(f"  delay {io.fmt(f.get('detection_delay'))}, onset {io.fmt(f.get('onset'))}, "
+                     f"recovery {io.fmt(f.get('recovery_steps'))},")
+        lines.append(f"  out of band {io.fmt(f.get('out_of_band_steps'))} steps, peak E "
+                     f"{io.fmt(f.get('peak_formation_error'), 2)} L")
     events = io.event_summary(run, short=True)
     if events:
         lines.append("")
@@ -262,6 +276,10 @@ def plot_formation_error(run, out_dir, tag):
         ax.axvline(conv, color="0.55", linewidth=1.0, label=f"converged (step {conv})")
     io.shade_faults(ax, run)
     io.mark_events(ax, run, annotate=True)
+    for k, x in enumerate(io.dig(run, "metrics", "excursions") or []):
+        length = x.get("length") if io.finite(x.get("length")) else steps - x["start"]
+        ax.axvspan(x["start"] - 0.5, x["start"] + length - 0.5, ymin=0.0, ymax=0.03, color="black",
+                   alpha=0.6, label="excursion after convergence (bar at the bottom)" if k == 0 else None)
     ax.set_xlim(-0.5, steps - 0.5)
     ax.set_ylim(bottom=floor * 0.5)
     ax.set_xlabel("step t")
@@ -383,26 +401,23 @@ def _lower_output(run):
 def plot_lower_output(run, out_dir, tag):
     key, source = _lower_output(run)
     steps = io.steps_of(run)
-    kinematic = run["scenario"].get("plant", "kinematic") == "kinematic"
     velocity = np.stack([io.vessel_array(v, key, 3, steps) for v in run["vessels"]], axis=1)
     command = np.stack([io.vessel_array(v, "upper_input", 3, steps) for v in run["vessels"]], axis=1)
     same = np.allclose(velocity, command, equal_nan=True, atol=1e-12)
-    note = ""
-    if same and kinematic:
-        note = "\n(kinematic plant: the vessel moves as commanded, so this equals the upper-layer input)"
     speed = io.num(io.dig(run, "scenario", "reference", "speed"))
+    what = "the lower layer's velocity state" if key == "lower_output" else "vessel velocity"
     fig, _ = _per_vessel_panels(
         run, key, 3, ["surge u", "sway v", "yaw rate r"], ["L/s", "L/s", "rad/s"], None,
-        f"Lower-layer output: vessel velocity per vessel — {_title_tag(run)}{note}",
+        f"Lower-layer output: {what} per vessel — {_title_tag(run)}",
         desired=[speed, 0.0, 0.0], overlay=None if same else command)
     path = io.save(fig, out_dir, f"lower_output_{tag}.png")
-    caption = (f"The vessels' body velocity (u, v, r) from {source} (paper Fig. 8)")
-    if same and kinematic:
-        caption += (". With the kinematic plant the vessel moves exactly as commanded, so this equals "
-                    "the upper-layer input; the lower layer's own dynamic-model velocity is not in the "
-                    "run file.")
-    elif not same:
-        caption += "; the upper-layer command it tracks is dotted in the same colour."
+    caption = f"The body velocity (u, v, r) from {source} (paper Fig. 8)"
+    if key == "lower_output":
+        caption += (": the velocity of the lower layer's own dynamic model as it tracks the upper-layer "
+                    "command, whatever the plant")
+    if not same:
+        caption += "; the upper-layer command it tracks is dotted in the same colour"
+    caption += "; the desired velocity (reference speed, 0, 0) dotted black."
     return io.Figure(path, f"Lower-layer output — {_title_tag(run)}", caption)
 
 
@@ -506,7 +521,7 @@ def plot_run(run, out_dir, tag=None, marker_every=14):
 
 def main():
     parser = io.make_parser(__doc__.split("\n")[0], __doc__.split("\n", 1)[1])
-    parser.add_argument("runs", nargs="+", metavar="RUN.json", help="usvdmpc.run/1 files")
+    parser.add_argument("runs", nargs="+", metavar="RUN.json", help="usvdmpc.run/2 files")
     parser.add_argument("--out-dir", required=True, help="directory for the PNG files (created)")
     parser.add_argument("--tag", help="file-name suffix instead of <scenario>_<algorithm> (one run only)")
     parser.add_argument("--marker-every", type=int, default=14, metavar="STEPS",

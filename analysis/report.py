@@ -34,11 +34,24 @@ GLOSSARY = """\
   within `settle_within` steps, every fault recovered within `recover_within` steps, final E
   within the tolerance, nothing diverged.
 - **Post-verification** (Algorithm 1 only): each receiver compares a sender's reported position
-  with the position the sender's previous message predicted; a residual r ≥ σ declares the link
+  with the position the sender's previous message predicted; the detector (`threshold`: r ≥ σ;
+  `cusum`, `window`: a statistic of the residuals against its own threshold) declares the link
   failed, and the receiver switches to a backup sender. **Detection**: a declaration on a link
-  that a fault corrupts, within its window; **detection delay**: steps from the fault's start
-  to that declaration; **false alarm**: a declaration on a link no fault corrupts.
-- **Recovery steps**: from a fault's start back into the tolerance band (0: E never left it).
+  that a fault corrupts while the fault is active; **late detection**: none while active but
+  one within `recover_within` steps after it stopped (the corruption was seen only when it
+  ended; reported apart, never counted as a detection); **detection delay**: steps from the
+  fault's start to the detection; **false alarm**: a declaration that is neither.
+- **Onset**: the first step of a fault's window [start, end + recover_within) with E above the
+  tolerance; **recovery steps**: from the fault's start to the step from which E stays in band
+  to the end of that window (0: E never left it; — : still out of band at its end);
+  **out of band**: steps of the window with E above the tolerance.
+- **Excursion**: after convergence, a run of steps out of band until E is back in band for
+  `hold` steps; one still open at the last step is **unrecovered**. **Isolated**: a follower
+  left with no healthy sender at the end (it dead-reckons the reference; an isolated fleet can
+  look in formation, so it is reported beside success).
+- **Solve times**: the thread's CPU time per solve (averaged over each batch: one layer, one
+  step) is what the solver costs; wall time also holds the time the thread waited for a core,
+  whose share is the **preempted fraction**.
 - **Rates** carry Wilson 95% intervals `[lo, hi]`; "—" means not applicable (e.g. detection
   rates of algorithms without post-verification) or no data.
 - **Algorithms** (paper §5.2): Algorithm 1 = `dmpc_pv` (DMPC with post-verification),
@@ -123,21 +136,27 @@ def run_section(report, run, figures):
     faults = sc.get("faults") or []
     report.add("Faults: " + ("; ".join(io.fault_label(f, i) for i, f in enumerate(faults)) if faults else "none") + ".")
     report.add("")
+    ex = m.get("excursions") or []
     report.table(["converged step", "final E (L)", "peak E after convergence (L)", "RMS E (L)",
-                  "false alarms", "success"],
+                  "excursions (longest, steps)", "false alarms", "isolated vessels", "success"],
                  [[io.fmt(m.get("converged_step")), io.fmt(m.get("final_formation_error")),
                    io.fmt(m.get("peak_formation_error")), io.fmt(m.get("rms_formation_error")),
-                   io.fmt(m.get("false_alarms")), io.fmt(m.get("success"))]])
+                   f"{len(ex)} ({io.fmt(m.get('longest_excursion'))}{', open at the end' if m.get('unrecovered') else ''})",
+                   io.fmt(m.get("false_alarms")), io.fmt(m.get("isolated_vessels")), io.fmt(m.get("success"))]])
     mf = m.get("faults") or []
     if mf:
         rows = []
         for i, f in enumerate(mf):
             fault = faults[i] if i < len(faults) else {}
-            rows.append([i, io.fault_short(fault) if fault else "?", io.fmt(f.get("detected")),
-                         io.fmt(f.get("detection_delay")), io.fmt(f.get("recovery_steps")),
-                         io.fmt(f.get("peak_formation_error"))])
-        report.table(["fault", "what", "detected", "delay (steps)", "recovery (steps)",
-                      "peak E in window (L)"], rows)
+            late = io.fmt(f.get("detected_late"))
+            if f.get("detected_late"):
+                late += f" ({io.fmt(f.get('late_after_end'))} after its end)"
+            rows.append([i, io.fault_short(fault) if fault else "?",
+                         io.fmt(f.get("detected")), io.fmt(f.get("detection_delay")), late,
+                         io.fmt(f.get("onset")), io.fmt(f.get("recovery_steps")),
+                         io.fmt(f.get("out_of_band_steps")), io.fmt(f.get("peak_formation_error"))])
+        report.table(["fault", "what", "detected", "delay (steps)", "late", "onset (step)",
+                      "recovery (steps)", "out of band (steps)", "peak E in window (L)"], rows)
     events = io.event_summary(run)
     if events:
         report.add("Post-verification events: " + "; ".join(events) + ".")
@@ -148,14 +167,20 @@ def run_section(report, run, figures):
     solver = run.get("solver") or {}
     rows = []
     for layer in ("upper", "lower"):
-        s = solver.get(layer) or {}
-        rows.append([layer, io.fmt(s.get("count")), io.fmt(s.get("mean_us")), io.fmt(s.get("p50_us")),
-                     io.fmt(s.get("p95_us")), io.fmt(s.get("p99_us")), io.fmt(s.get("max_us")),
-                     io.fmt(s.get("mean_iterations")), io.fmt(s.get("failures"))])
+        sv = solver.get(layer) or {}
+        cpu = sv.get("cpu_us_per_solve") or {}
+        rows.append([layer, io.fmt(sv.get("count")),
+                     f"{io.fmt(cpu.get('p50'))} / {io.fmt(cpu.get('p95'))} / {io.fmt(cpu.get('max'))}",
+                     f"{io.fmt(sv.get('p50_us'))} / {io.fmt(sv.get('p95_us'))} / {io.fmt(sv.get('max_us'))}",
+                     io.fmt_rate(sv.get("preempted_fraction")),
+                     io.fmt(sv.get("mean_iterations")), io.fmt(sv.get("failures")), io.fmt(sv.get("not_converged"))])
     if any(solver.get(layer) for layer in ("upper", "lower")):
-        report.add("Solve times (wall time per solve, µs, on this machine):")
+        report.add("Solve times (µs per solve, on this machine): CPU time per solve (each batch's thread CPU "
+                   "time over its solves) and wall time per solve; the preempted fraction is the share of the "
+                   "layer's wall time the thread spent waiting for a core.")
         report.add("")
-        report.table(["layer", "solves", "mean", "p50", "p95", "p99", "max", "iterations/solve", "failures"], rows)
+        report.table(["layer", "solves", "CPU p50 / p95 / max", "wall p50 / p95 / max", "preempted",
+                      "iterations/solve", "failures", "not converged"], rows)
         mtr = io.dig(solver, "upper", "max_terminal_residual")
         if io.finite(mtr):
             report.add(f"Largest upper-layer terminal residual √w_T·‖z^p(N_p) − z_des(N_p)‖: {io.fmt(mtr)}.")
@@ -193,7 +218,7 @@ def compare_section(report, runs, fig):
                + ", run once per algorithm. Data: "
                + ", ".join(f"[{os.path.basename(r['_path'])}]({report.rel(r['_path'])})" for r in runs) + ".")
     report.add("")
-    header = ["algorithm", "success", "converged step", "final E (L)", "false alarms"]
+    header = ["algorithm", "success", "converged step", "final E (L)", "false alarms", "isolated"]
     for i, _ in enumerate(faults):
         header += [f"fault {i}: detected (delay)", f"fault {i}: recovery (steps)", f"fault {i}: max E in window (L)"]
     rows = []
@@ -201,13 +226,15 @@ def compare_section(report, runs, fig):
         m = r.get("metrics") or {}
         row = [io.algorithm_label(r["scenario"].get("algorithm")), io.fmt(m.get("success")),
                io.fmt(m.get("converged_step")), io.fmt(m.get("final_formation_error")),
-               io.fmt(m.get("false_alarms"))]
+               io.fmt(m.get("false_alarms")), io.fmt(m.get("isolated_vessels"))]
         mf = m.get("faults") or []
         for i, fault in enumerate(faults):
             f = mf[i] if i < len(mf) else {}
             det = io.fmt(f.get("detected"))
             if f.get("detected"):
                 det += f" ({io.fmt(f.get('detection_delay'))})"
+            elif f.get("detected_late"):
+                det += " (late)"
             row += [det, io.fmt(f.get("recovery_steps")), io.fmt(_window_peak(r, fault))]
         rows.append(row)
     report.table(header, rows)
@@ -221,8 +248,9 @@ def compare_section(report, runs, fig):
 # Sweeps
 
 
-def sweep_section(report, summary, figures, trials_path=None):
-    grid = plot_sweep.Grid(summary)
+def sweep_section(report, summary, figures, trials_path=None, trials=None):
+    grid = plot_sweep.prepare(summary)
+    by_cell = plot_sweep._trial_index(grid, trials, summary["_path"], trials_path) if trials else None
     spec = summary.get("sweep") or {}
     meta = summary.get("meta") or {}
     if spec.get("description"):
@@ -234,12 +262,25 @@ def sweep_section(report, summary, figures, trials_path=None):
                + (f", per-trial records [{os.path.basename(trials_path)}]({report.rel(trials_path)})"
                   if trials_path else "") + ".")
     report.add("")
-    report.add(f"- Base scenario {base_text}; {len(grid.cells)} cells × {spec.get('trials', '?')} trials, "
-               f"master seed {spec.get('seed', meta.get('seed', '?'))} (common random numbers: trial k of "
-               f"every cell sees the same draws and disturbances).")
-    if grid.keys:
-        report.add("- Grid: " + "; ".join(
-            f"`{k}` ∈ {{{', '.join(grid.label(k, v) for v in grid.values[k])}}}" for k in grid.keys) + ".")
+    if not summary.get("complete", True):
+        report.add("**This sweep is incomplete** (interrupted): the numbers are those of the trials that ran.")
+        report.add("")
+    report.add(f"- Base scenario {base_text}; {len(grid.cells)} cells × "
+               f"{meta.get('trials_per_cell', spec.get('trials', '?'))} trials, master seed "
+               f"{spec.get('seed', meta.get('seed', '?'))} (common random numbers: trial k of every cell sees "
+               f"the same draws and disturbances).")
+    g = spec.get("grid")
+    subgrids = g if isinstance(g, list) else [g] if isinstance(g, dict) else []
+    for i, sub in enumerate(subgrids):
+        if not isinstance(sub, dict):
+            continue
+        prefix = f"- Grid[{i}]: " if len(subgrids) > 1 else "- Grid: "
+        report.add(prefix + "; ".join(
+            f"`{k}` ∈ {{{', '.join(grid.label(k, v) for v in vals)}}}" for k, vals in sub.items()
+            if isinstance(vals, list)) + ".")
+    if len(subgrids) > 1:
+        report.add("- A list of grids: every cell lists every sub-grid's keys; a value its own sub-grid does "
+                   "not set is the base scenario's, marked \"(base)\" below.")
     random_spec = spec.get("random")
     if isinstance(random_spec, dict) and random_spec:
         report.add("- Drawn per trial: " + "; ".join(
@@ -249,51 +290,159 @@ def sweep_section(report, summary, figures, trials_path=None):
                    f"{io.fmt(meta.get('wall_seconds'))} s ({io.fmt(meta.get('trials_per_second'))} trials/s); "
                    f"usvdmpc {meta.get('version', '?')} (commit {str(meta.get('git_commit', '?'))[:12]}), "
                    f"{meta.get('compiler', '?')}, {meta.get('build_type', '?')} build, Ceres "
-                   f"{meta.get('ceres_version', '?')}, Eigen {meta.get('eigen_version', '?')}.")
-    bad = [(i, c) for i, c in enumerate(grid.cells) if c.get("failed_trials") or c.get("invalid_trials")]
+                   f"{meta.get('ceres_version', '?')}, Eigen {meta.get('eigen_version', '?')}; sweep hash "
+                   f"`{meta.get('sweep_hash', '?')}`.")
+    bad = [c for c in grid.cells if c.get("failed_trials") or c.get("invalid_trials")]
     if bad:
         report.add("- **Trials that did not complete**: " + "; ".join(
-            f"cell {i}: {c.get('failed_trials', 0)} failed, {c.get('invalid_trials', 0)} invalid"
-            for i, c in bad) + " (see the summary's `errors`).")
+            f"cell {c['_index']}: {c.get('failed_trials', 0)} failed, {c.get('invalid_trials', 0)} invalid"
+            for c in bad) + " (see the cells' `errors`).")
     report.add("")
     keys = grid.swept or grid.keys
-    header = ["cell"] + [f"`{k}`" for k in keys] + [
-        "trials", "success [95% CI]", "detection [95% CI]", "false alarms [95% CI]",
-        "delay p50/p95/max (steps)", "recovered: p50/p95/max (steps)", "peak E p50/p95 (L)",
-        "upper µs p50/p95/p99", "lower µs p50/p95/p99", "diverged"]
-    rows = []
-    for i, c in enumerate(grid.cells):
-        det = c.get("detection") or {}
-        rec = c.get("recovery_steps") or {}
-        delay = det.get("delay_steps") or {}
-        peak = io.dig(c, "formation_error", "peak") or {}
-        up = io.dig(c, "solve_time_us", "upper") or {}
-        lo = io.dig(c, "solve_time_us", "lower") or {}
-        faults = det.get("faults")
-        detection = io.fmt_rate(det.get("rate"), det.get("ci95"))
-        if detection != "—" and io.finite(faults):
-            detection += f" of {int(faults)}"
-        recovered = "—"
-        if io.finite(rec.get("recovered")) and not (io.finite(faults) and faults == 0):
-            recovered = (f"{int(rec['recovered'])}" + (f"/{int(faults)}" if io.finite(faults) else "")
-                         + f": {_triple(rec)}")
-        rows.append([i] + [grid.label(k, c["params"].get(k)) for k in keys] + [
-            io.fmt(c.get("trials")),
-            io.fmt_rate(io.dig(c, "success", "rate"), io.dig(c, "success", "ci95")),
-            detection,
-            io.fmt_rate(det.get("false_alarm_rate"), det.get("false_alarm_ci95")),
-            _triple(delay), recovered,
-            f"{io.fmt(peak.get('p50'))} / {io.fmt(peak.get('p95'))}",
-            f"{io.fmt(up.get('p50'))} / {io.fmt(up.get('p95'))} / {io.fmt(up.get('p99'))}",
-            f"{io.fmt(lo.get('p50'))} / {io.fmt(lo.get('p95'))} / {io.fmt(lo.get('p99'))}",
-            io.fmt(c.get("diverged"))])
-    report.table(header, rows)
-    report.add("Success is per trial, detection per fault, false alarms per trial (a trial with at "
-               "least one false declaration); delays over the detected faults, recovery over the faults "
-               "that recovered (recovered/faults). Solve times are per solve, on the sweep's threads.")
+
+    def params(c):
+        out = []
+        for k in keys:
+            text = grid.label(k, c["params"].get(k))
+            if grid.set_by(c, k) is False:
+                text += " (base)"
+            out.append(text)
+        return out
+    key_header = ["cell"] + [f"`{k}`" for k in keys]
+
+    report.add("**Outcomes per cell** (per trial; Wilson 95% intervals):")
     report.add("")
+    rows = []
+    for c in grid.cells:
+        r = plot_sweep.cell_rates(c)
+        ex = c.get("excursions") or {}
+        iso = c.get("isolated") or {}
+        rows.append([c["_index"]] + params(c) + [
+            io.fmt(c.get("trials")), _rate(r["success"]), _rate(r["isolated"]) + (
+                f", {io.fmt(iso.get('vessels_mean'))}/trial" if io.finite(iso.get("vessels_mean")) and iso["vessels_mean"] > 0 else ""),
+            _rate(r["excursion"]), _rate(r["unrecovered"]), _triple(ex.get("longest")),
+            f"{io.fmt(io.dig(c, 'formation_error', 'peak', 'p50'))} / {io.fmt(io.dig(c, 'formation_error', 'peak', 'p95'))}",
+            io.fmt(c.get("diverged"))])
+    report.table(key_header + ["trials", "success", "isolated", "excursion", "unrecovered",
+                               "longest excursion p50/p95/max (steps)", "peak E p50/p95 (L)", "diverged"], rows)
+
+    fault_cells = [c for c in grid.cells if (c.get("faults_per_trial") or 0) > 0 or
+                   io.finite(io.dig(c, "detection", "false_alarm_rate"))]
+    if fault_cells:
+        report.add("**Detection per cell**: detection and late detection per fault (declared while active / "
+                   "only after it stopped), false alarms per trial; delays over the faults detected in time; "
+                   "recovery over the faults that recovered; out of band over every fault.")
+        report.add("")
+        rows = []
+        for c in fault_cells:
+            r = plot_sweep.cell_rates(c)
+            det = c.get("detection") or {}
+            rec = c.get("recovery_steps") or {}
+            faults = det.get("faults")
+            recovered = "—"
+            if io.finite(rec.get("recovered")) and io.finite(faults) and faults > 0:
+                recovered = f"{int(rec['recovered'])}/{int(faults)}: {_triple(rec)}"
+            rows.append([c["_index"]] + params(c) + [
+                c.get("detector") or "—", io.fmt(faults), _rate(r["detection"]), _rate(r["late"]),
+                _rate(r["false_alarm"]), _triple(det.get("delay_steps")), recovered,
+                _triple(c.get("out_of_band_steps"))])
+        report.table(key_header + ["detector", "faults", "detection", "late detection", "false alarms",
+                                   "delay p50/p95/max", "recovered: p50/p95/max", "out of band p50/p95/max"], rows)
+
+    report.add("**Solve times per cell** (µs per solve): CPU time per solve (per batch, not inflated by "
+               "preemption), wall-time p99, and the preempted fraction of each layer's wall time.")
+    report.add("")
+    rows = []
+    for c in grid.cells:
+        row = [c["_index"]] + params(c)
+        for layer in ("upper", "lower"):
+            cpu = io.dig(c, "cpu_time_us", layer, "per_solve") or {}
+            wall = io.dig(c, "solve_time_us", layer) or {}
+            row += [f"{io.fmt(cpu.get('p50'))} / {io.fmt(cpu.get('p95'))} / {io.fmt(cpu.get('p99'))}",
+                    io.fmt(wall.get("p99")),
+                    io.fmt_rate(io.dig(c, "cpu_time_us", layer, "preempted_fraction")),
+                    f"{io.fmt(io.dig(c, 'solver', layer, 'failures'))}/{io.fmt(io.dig(c, 'solver', layer, 'not_converged'))}"]
+        rows.append(row)
+    report.table(key_header + ["upper CPU p50/p95/p99", "upper wall p99", "upper preempted",
+                               "upper failures/not converged", "lower CPU p50/p95/p99", "lower wall p99",
+                               "lower preempted", "lower failures/not converged"], rows)
+    roc_section(report, grid, by_cell)
     for fig in figures:
         report.figure(fig)
+
+
+def _rate(entry):
+    rate, ci, count, n = entry
+    text = io.fmt_rate(rate, ci)
+    if text != "—" and io.finite(count) and io.finite(n):
+        text += f" ({int(count)}/{int(n)})"
+    return text
+
+
+def _delay_text(cell, by_cell):
+    """Delay p50/p95/max and, with the trials, the mean delay with its bootstrap 95% interval."""
+    text = _triple(io.dig(cell, "detection", "delay_steps"))
+    if by_cell is not None and cell is not None:
+        delays = [f["detection_delay"] for rec in by_cell.get(cell["_index"], [])
+                  for f in (io.completed(rec) or {}).get("faults") or [] if io.finite(f.get("detection_delay"))]
+        if delays:
+            mean = sum(delays) / len(delays)
+            text += f"; mean {io.fmt(mean)}{io.fmt_ci(io.bootstrap_mean_ci(delays))}"
+    return text
+
+
+def roc_section(report, grid, by_cell):
+    curves = [c for c in grid.summary.get("roc") or [] if c.get("points")]
+    if not curves:
+        return
+    cells = grid.summary["cells"]
+    labels = plot_sweep.curve_labels(grid, curves)
+    report.add("**ROC curves** (the summary's `roc`): per curve its points, the area under the trapezoids "
+               "through them from (0, 0) to (1, 1), and the operating points: the threshold with the highest "
+               "detection rate whose false-alarm rate (point estimate) is at most 1% or 5%. Delays are in steps"
+               + (", the mean with a bootstrap 95% interval over the cell's detected faults (10,000 resamples)"
+                  if by_cell is not None else "") + ".")
+    report.add("")
+    for curve, label in zip(curves, labels):
+        others = ", ".join(f"`{k}` = {grid.label(k, v)}" for k, v in curve["params"].items())
+        report.add(f"*ROC {label}* — threshold `{curve['threshold_key']}`; AUC "
+                   f"{io.fmt(curve.get('auc'), 3)}; false alarms from {curve.get('false_alarms_from', '?')}; "
+                   f"other params: {others or 'none'}.")
+        report.add("")
+        ops = curve.get("operating_points") or {}
+        marks = {}
+        for key, text in (("fa_le_1pct", "≤ 1%"), ("fa_le_5pct", "≤ 5%")):
+            if isinstance(ops.get(key), dict):
+                marks.setdefault(ops[key].get("cell"), []).append(text)
+        rows = []
+        for p in sorted(curve["points"], key=lambda p: p["threshold"]):
+            cell = cells[p["cell"]] if isinstance(p.get("cell"), int) and p["cell"] < len(cells) else None
+            twin = p.get("twin_cell")
+            rows.append([io.fmt(p["threshold"]), p.get("cell"), twin if twin is not None else f"{p.get('cell')} (same)",
+                         io.fmt_rate(p.get("detection_rate"), p.get("detection_ci95")) +
+                         (f" ({p.get('detected')}/{p.get('faults')})" if io.finite(p.get("faults")) else ""),
+                         io.fmt_rate(p.get("late_rate"), p.get("late_ci95")),
+                         io.fmt_rate(p.get("false_alarm_rate"), p.get("false_alarm_ci95")) +
+                         (f" ({p.get('false_alarm_trials')}/{p.get('trials')})" if io.finite(p.get("trials")) else ""),
+                         _delay_text(cell, by_cell), ", ".join(marks.get(p.get("cell"), [])) or ""])
+        report.table([f"`{curve['threshold_key']}`", "cell", "false alarms from cell", "detection",
+                      "late detection", "false alarms", "delay p50/p95/max", "operating point"], rows)
+        rows = []
+        for key, text, limit in (("fa_le_1pct", "≤ 1%", 0.01), ("fa_le_5pct", "≤ 5%", 0.05)):
+            op = ops.get(key)
+            if not isinstance(op, dict):
+                rows.append([text, "none", "—", "—", "—", "—", "—", "—"])
+                continue
+            cell = cells[op["cell"]] if isinstance(op.get("cell"), int) and op["cell"] < len(cells) else None
+            fa_ci = op.get("false_alarm_ci95")
+            shown = ("yes" if fa_ci and io.finite(fa_ci[1]) and fa_ci[1] <= limit else
+                     f"no (upper bound {io.fmt_rate(fa_ci[1])})" if fa_ci and io.finite(fa_ci[1]) else "—")
+            rows.append([text, io.fmt(op.get("threshold")), op.get("cell"),
+                         io.fmt_rate(op.get("detection_rate"), op.get("detection_ci95")),
+                         io.fmt_rate(op.get("late_rate")), _delay_text(cell, by_cell),
+                         io.fmt_rate(op.get("false_alarm_rate"), fa_ci), shown])
+        report.table(["false alarms", f"`{curve['threshold_key']}`", "cell", "detection", "late",
+                      "delay p50/p95/max", "false alarms", "upper bound within the limit"], rows)
 
 
 def _triple(s):
@@ -350,11 +499,11 @@ def main():
     parser.add_argument("--out-dir", help="directory for the report and its figures/ (sets --out to "
                                           "OUT_DIR/report.md)")
     parser.add_argument("--run", action="append", default=[], metavar="RUN.json",
-                        help="a usvdmpc.run/1 file to report with its figures (repeatable)")
+                        help="a usvdmpc.run/2 file to report with its figures (repeatable)")
     parser.add_argument("--compare", nargs="+", metavar="RUN.json",
                         help="run files of one scenario, one per algorithm, compared side by side")
     parser.add_argument("--summary", action="append", default=[], metavar="SUMMARY.json",
-                        help="a usvdmpc.summary/1 file (repeatable)")
+                        help="a usvdmpc.summary/2 file (repeatable)")
     parser.add_argument("--trials", action="append", default=[], metavar="TRIALS.jsonl",
                         help="per-trial records, matched to --summary in order (repeatable)")
     parser.add_argument("--bench", metavar="BENCH.json", help="Google Benchmark JSON (scripts/bench.sh)")
@@ -430,16 +579,11 @@ def main():
         name = plot_sweep.sweep_name(summary, summary["_path"])
         report.add(f"## Sweep {name}")
         report.add("")
-        figures = plot_sweep.plot_sweep(summary, fig_dir, name, trial_records)
-        sweep_section(report, summary, figures, trials_path)
+        figures = plot_sweep.plot_sweep(summary, fig_dir, name, trial_records, trials_path=trials_path)
+        sweep_section(report, summary, figures, trials_path, trial_records)
         pooled = plot_sweep.pool(summary["cells"])
-        text = (f"Sweep {name}: {pooled['trials']} trials in {len(summary['cells'])} cells, success "
-                f"{io.fmt_rate(pooled['success_rate'], pooled['success_ci'])} overall")
-        if pooled["detection_rate"] is not None:
-            text += f", detection {io.fmt_rate(pooled['detection_rate'], pooled['detection_ci'])} of faults"
-        if pooled["fa_rate"] is not None:
-            text += f", false alarms in {io.fmt_rate(pooled['fa_rate'], pooled['fa_ci'])} of trials"
-        text += "."
+        text = (f"Sweep {name}: {pooled['trials']} trials in {len(summary['cells'])} cells"
+                + ("" if summary.get("complete", True) else " (incomplete)") + ".")
         for fig in figures:
             text += "".join(f" {f}" for f in fig.facts)
         highlights.append(text)

@@ -1,9 +1,11 @@
 #!/usr/bin/python3
 """Loading and validating usvdmpc JSON outputs, and what the plotting scripts share.
 
-The documents are those of SPEC §13: `usvdmpc.run/1` (one simulated scenario, from
-`usvdmpc run`) and `usvdmpc.summary/1` (a Monte Carlo sweep, from `usvdmpc sweep`), plus the
-optional per-trial `trials.jsonl` of `usvdmpc sweep --trials-out`.
+The documents are those of SPEC §13: `usvdmpc.run/2` (one simulated scenario, from
+`usvdmpc run`) and `usvdmpc.summary/2` (a Monte Carlo sweep, from `usvdmpc sweep`), plus the
+optional per-trial `trials.jsonl` of `usvdmpc sweep --trials-out`, one `usvdmpc.trial/2`
+object per line. Version 1 documents are refused (their fault metrics mean something else:
+a detection then included declarations made after the fault had stopped).
 
 Bad input (a missing file, malformed JSON, a wrong `schema`, a field of the wrong type) raises
 `InputError`; `run_main` turns it into one line on stderr and exit status 2, never a traceback.
@@ -17,8 +19,9 @@ import math
 import os
 import sys
 
-RUN_SCHEMA = "usvdmpc.run/1"
-SUMMARY_SCHEMA = "usvdmpc.summary/1"
+RUN_SCHEMA = "usvdmpc.run/2"
+SUMMARY_SCHEMA = "usvdmpc.summary/2"
+TRIAL_SCHEMA = "usvdmpc.trial/2"
 
 # The paper's names (§5.2): Algorithm 1 is the proposed one, 2 the decentralized baseline,
 # 3 the DMPC of reference [40] without post-verification.
@@ -118,9 +121,22 @@ def load_json(path, schemas):
                          f"{' or '.join(map(repr, schemas))}, got {_kind(doc)}")
     schema = doc.get("schema")
     if schema not in schemas:
-        got = "no \"schema\" field" if "schema" not in doc else f"schema {schema!r}"
-        raise InputError(f"{path}: {got}, expected {' or '.join(map(repr, schemas))}")
+        raise InputError(f"{path}: {_schema_problem(doc, schemas)}")
     return doc
+
+
+def _schema_problem(doc, schemas, where="schema"):
+    """'schema: 'usvdmpc.run/1', expected 'usvdmpc.run/2' (...)' for a document of the wrong kind
+    or version."""
+    expected = " or ".join(map(repr, schemas))
+    if "schema" not in doc:
+        return f"no \"schema\" field, expected {expected}"
+    schema = doc.get("schema")
+    text = f"schema {schema!r}, expected {expected}"
+    if isinstance(schema, str) and "/" in schema and any(
+            isinstance(x, str) and x.split("/")[0] == schema.split("/")[0] for x in schemas):
+        text += " (an older or newer usvdmpc wrote it: re-run the CLI of this version)"
+    return text
 
 
 def load_plain_json(path):
@@ -143,7 +159,9 @@ def load_summary(path):
 
 
 def load_trials(path):
-    """The lines of a trials.jsonl, each a JSON object; blank lines are skipped."""
+    """The usvdmpc.trial/2 lines of a trials.jsonl, each a JSON object; blank lines are skipped.
+    Each record gets `_line` (its 1-based line number). Lines of trials that did not complete
+    (status `invalid`/`failed`) have `metrics` null: callers skip them."""
     text = _read_text(path)
     trials = []
     for number, line in enumerate(text.splitlines(), start=1):
@@ -152,10 +170,20 @@ def load_trials(path):
         record = _parse(line, path, number)
         if not isinstance(record, dict):
             raise InputError(f"{path}:{number}: expected a JSON object per line, got {_kind(record)}")
+        if record.get("schema") != TRIAL_SCHEMA:
+            raise InputError(f"{path}:{number}: {_schema_problem(record, (TRIAL_SCHEMA,))}")
+        _validate_trial(record, f"{path}:{number}")
+        record["_line"] = number
         trials.append(record)
     if not trials:
         raise InputError(f"{path}: no trial records")
     return trials
+
+
+def completed(record):
+    """The metrics of a trial record that ran to the end, else None."""
+    m = record.get("metrics")
+    return m if record.get("status") == "completed" and isinstance(m, dict) else None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -226,10 +254,39 @@ class _Checker:
                     self.fail(f"{where}[{t}]", f"expected numbers, got {_kind(value)}")
 
 
+def _validate_metrics(c, m, where, faults_len=None):
+    """The §11 metrics of one trial (run documents and trials lines)."""
+    for key in ("converged_step", "longest_excursion", "false_alarms", "isolated_vessels"):
+        c.get(m, key, where, "int", nullable=(key == "converged_step"))
+    for key in ("final_formation_error", "peak_formation_error", "rms_formation_error"):
+        c.get(m, key, where, "number", nullable=True)
+    for key in ("success", "diverged", "unrecovered", "post_verification"):
+        c.get(m, key, where, "bool")
+    for i, x in enumerate(c.get(m, "excursions", where, "array")):
+        w = f"{where}.excursions[{i}]"
+        c.expect(x, "object", w)
+        c.get(x, "start", w, "int")
+        c.get(x, "length", w, "int", nullable=True)
+        c.get(x, "peak_formation_error", w, "number", nullable=True)
+    faults = c.get(m, "faults", where, "array")
+    if faults_len is not None and len(faults) != faults_len:
+        c.fail(f"{where}.faults", f"has {len(faults)} entries but the scenario has {faults_len} faults")
+    for i, f in enumerate(faults):
+        w = f"{where}.faults[{i}]"
+        c.expect(f, "object", w)
+        for key in ("detected", "detected_late"):
+            c.get(f, key, w, "bool", nullable=True)
+        for key in ("detection_delay", "late_after_end", "onset", "recovery_steps", "out_of_band_steps"):
+            c.get(f, key, w, "int", nullable=True)
+        c.get(f, "peak_formation_error", w, "number", nullable=True)
+
+
 def _validate_run(doc, path):
     c = _Checker(path)
     scenario = c.get(doc, "scenario", "", "object")
     c.get(doc, "dt", "", "number")
+    c.get(doc, "seed", "", "int")
+    c.get(doc, "trial", "", "int")
     vessels = c.get(doc, "vessels", "", "array")
     if not vessels:
         c.fail("vessels", "empty")
@@ -266,7 +323,7 @@ def _validate_run(doc, path):
         c.expect(v, "object", w)
         c.get(v, "id", w, "int")
         c.vectors(c.get(v, "pose", w, "array"), steps, f"{w}.pose", 3)
-        for key, width in (("velocity", 3), ("upper_input", 3), ("lower_input", 2)):
+        for key, width in (("velocity", 3), ("upper_input", 3), ("lower_input", 2), ("lower_output", 3)):
             rows = c.get(v, key, w, "array", optional=True)
             if rows is not None:
                 c.vectors(rows, steps, f"{w}.{key}", width)
@@ -281,26 +338,70 @@ def _validate_run(doc, path):
                     c.expect(e, "object", ew)
                     c.get(e, "sender", ew, "int")
                     c.get(e, "r", ew, "number", nullable=True)
-    events = c.get(doc, "events", "", "array", optional=True) or []
+    events = c.get(doc, "events", "", "array")
     for i, e in enumerate(events):
         w = f"events[{i}]"
         c.expect(e, "object", w)
-        c.get(e, "type", w, "string")
+        kind = c.get(e, "type", w, "string")
         c.get(e, "step", w, "int")
-    doc.setdefault("events", events)
-    metrics = c.get(doc, "metrics", "", "object", optional=True)
-    if metrics is not None:
-        mf = c.get(metrics, "faults", "metrics", "array", optional=True) or []
-        for i, f in enumerate(mf):
-            c.expect(f, "object", f"metrics.faults[{i}]")
+        if kind in ("link_declared_failed", "backup_activated"):
+            c.get(e, "sender", w, "int")
+            c.get(e, "receiver", w, "int")
+        if kind == "link_declared_failed":
+            c.get(e, "residual", w, "number", nullable=True)
+            c.get(e, "statistic", w, "number", nullable=True)
+        if kind in ("fault_start", "fault_end"):
+            c.get(e, "fault", w, "int")
+        if kind in ("isolated", "solver_failure"):
+            c.get(e, "vessel", w, "int")
+    metrics = c.get(doc, "metrics", "", "object")
+    _validate_metrics(c, metrics, "metrics", len(faults))
     solver = c.get(doc, "solver", "", "object", optional=True)
     if solver is not None:
         for layer in ("upper", "lower"):
-            c.get(solver, layer, "solver", "object", optional=True)
+            s = c.get(solver, layer, "solver", "object", optional=True)
+            if s is None:
+                continue
+            w = f"solver.{layer}"
+            for key in ("count", "failures"):
+                c.get(s, key, w, "int", optional=True)
+            for key in ("mean_us", "p50_us", "p95_us", "p99_us", "max_us", "cpu_us", "wall_us",
+                        "preempted_fraction", "mean_iterations"):
+                c.get(s, key, w, "number", optional=True, nullable=True)
+            _stats(c, s, w, "cpu_us_per_solve")
+
+
+def _validate_trial(rec, where):
+    c = _Checker(where)
+    c.get(rec, "cell", "", "int")
+    c.get(rec, "trial", "", "int")
+    c.get(rec, "seed", "", "int")
+    c.get(rec, "params", "", "object")
+    c.get(rec, "draws", "", "object")
+    status = c.get(rec, "status", "", "string")
+    if status not in ("completed", "invalid", "failed"):
+        c.fail("status", f"expected completed, invalid or failed, got {status!r}")
+    metrics = c.get(rec, "metrics", "", "object", nullable=True)
+    if status == "completed":
+        if metrics is None:
+            c.fail("metrics", "null for a completed trial")
+        _validate_metrics(c, metrics, "metrics")
+
+
+def _rate_block(c, obj, where, key, count=True):
+    """{count, rate, ci95}, each nullable."""
+    b = c.get(obj, key, where, "object")
+    w = f"{where}.{key}"
+    if count:
+        c.get(b, "count", w, "int", nullable=True)
+    c.get(b, "rate", w, "number", nullable=True)
+    _ci(c, b, w, "ci95")
+    return b
 
 
 def _validate_summary(doc, path):
     c = _Checker(path)
+    c.get(doc, "complete", "", "bool")
     cells = c.get(doc, "cells", "", "array")
     if not cells:
         c.fail("cells", "empty: nothing to plot")
@@ -309,31 +410,69 @@ def _validate_summary(doc, path):
         c.expect(cell, "object", w)
         c.get(cell, "params", w, "object")
         c.get(cell, "trials", w, "int")
-        success = c.get(cell, "success", w, "object", optional=True)
-        if success is not None:
-            c.get(success, "count", f"{w}.success", "int", nullable=True)
-            c.get(success, "rate", f"{w}.success", "number", nullable=True)
-            _ci(c, success, f"{w}.success", "ci95")
-        det = c.get(cell, "detection", w, "object", optional=True)
-        if det is not None:
-            for key in ("faults", "detected", "false_alarm_trials"):
-                c.get(det, key, f"{w}.detection", "int", optional=True, nullable=True)
-            for key in ("rate", "false_alarm_rate"):
-                c.get(det, key, f"{w}.detection", "number", optional=True, nullable=True)
-            _ci(c, det, f"{w}.detection", "ci95")
-            _ci(c, det, f"{w}.detection", "false_alarm_ci95")
-            _stats(c, det, f"{w}.detection", "delay_steps")
-        rec = c.get(cell, "recovery_steps", w, "object", optional=True)
-        if rec is not None:
-            _stats(c, cell, w, "recovery_steps")
-        fe = c.get(cell, "formation_error", w, "object", optional=True)
-        if fe is not None:
-            for key in ("peak", "final", "rms"):
-                _stats(c, fe, f"{w}.formation_error", key)
-        st = c.get(cell, "solve_time_us", w, "object", optional=True)
-        if st is not None:
-            for layer in ("upper", "lower"):
-                _stats(c, st, f"{w}.solve_time_us", layer)
+        c.get(cell, "detector", w, "string", nullable=True)
+        c.get(cell, "faults_per_trial", w, "int")
+        _rate_block(c, cell, w, "success")
+        _rate_block(c, cell, w, "isolated")
+        det = c.get(cell, "detection", w, "object")
+        dw = f"{w}.detection"
+        c.get(det, "faults", dw, "int")
+        for key in ("detected", "false_alarm_trials", "false_alarms"):
+            c.get(det, key, dw, "int", optional=True, nullable=True)
+        for key in ("rate", "false_alarm_rate"):
+            c.get(det, key, dw, "number", nullable=True)
+        _ci(c, det, dw, "ci95")
+        _ci(c, det, dw, "false_alarm_ci95")
+        _rate_block(c, det, dw, "late")
+        _stats(c, det, dw, "delay_steps")
+        _stats(c, det, dw, "late_after_end_steps")
+        _stats(c, cell, w, "recovery_steps")
+        _stats(c, cell, w, "out_of_band_steps")
+        ex = c.get(cell, "excursions", w, "object")
+        c.get(ex, "trials", f"{w}.excursions", "int")
+        c.get(ex, "unrecovered_trials", f"{w}.excursions", "int")
+        _stats(c, ex, f"{w}.excursions", "longest")
+        fe = c.get(cell, "formation_error", w, "object")
+        for key in ("peak", "final", "rms"):
+            _stats(c, fe, f"{w}.formation_error", key)
+        st = c.get(cell, "solve_time_us", w, "object")
+        for layer in ("upper", "lower"):
+            _stats(c, st, f"{w}.solve_time_us", layer)
+        cpu = c.get(cell, "cpu_time_us", w, "object")
+        for layer in ("upper", "lower"):
+            lw = f"{w}.cpu_time_us"
+            lay = c.get(cpu, layer, lw, "object")
+            _stats(c, lay, f"{lw}.{layer}", "per_solve")
+            c.get(lay, "preempted_fraction", f"{lw}.{layer}", "number", nullable=True)
+    roc = c.get(doc, "roc", "", "array")
+    for i, curve in enumerate(roc):
+        w = f"roc[{i}]"
+        c.expect(curve, "object", w)
+        c.get(curve, "detector", w, "string")
+        c.get(curve, "threshold_key", w, "string")
+        c.get(curve, "params", w, "object")
+        c.get(curve, "auc", w, "number", nullable=True)
+        c.get(curve, "false_alarms_from", w, "string")
+        for j, p in enumerate(c.get(curve, "points", w, "array")):
+            pw = f"{w}.points[{j}]"
+            c.expect(p, "object", pw)
+            c.get(p, "threshold", pw, "number")
+            c.get(p, "cell", pw, "int")
+            c.get(p, "twin_cell", pw, "int", nullable=True)
+            for key in ("detection_rate", "false_alarm_rate", "late_rate"):
+                c.get(p, key, pw, "number", nullable=True)
+            for key in ("detection_ci95", "false_alarm_ci95", "late_ci95"):
+                _ci(c, p, pw, key)
+            _stats(c, p, pw, "delay_steps")
+        ops = c.get(curve, "operating_points", w, "object")
+        for key in ("fa_le_1pct", "fa_le_5pct"):
+            op = c.get(ops, key, f"{w}.operating_points", "object", nullable=True)
+            if op is not None:
+                ow = f"{w}.operating_points.{key}"
+                c.get(op, "threshold", ow, "number")
+                c.get(op, "cell", ow, "int")
+                c.get(op, "detection_rate", ow, "number", nullable=True)
+                _ci(c, op, ow, "detection_ci95")
     sweep = c.get(doc, "sweep", "", "object", optional=True)
     if sweep is not None:
         c.get(sweep, "grid", "sweep", "object|array", optional=True)
@@ -398,6 +537,27 @@ def wilson(successes, n, z=Z95):
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
     return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def bootstrap_mean_ci(values, resamples=10000, seed=20230113, level=0.95):
+    """Percentile bootstrap interval (lo, hi) of the mean of values (seeded: the same numbers give
+    the same interval); None for fewer than two values."""
+    import numpy as np
+    x = np.asarray([v for v in values if finite(v)], dtype=float)
+    if x.size < 2:
+        return None
+    rng = np.random.default_rng(seed)
+    block = max(1, min(resamples, 4_000_000 // x.size))
+    means = np.concatenate([x[rng.integers(0, x.size, size=(min(block, resamples - i), x.size))].mean(axis=1)
+                            for i in range(0, resamples, block)])
+    a = (1.0 - level) / 2.0
+    return float(np.quantile(means, a)), float(np.quantile(means, 1.0 - a))
+
+
+def fmt_ci(ci, digits=3):
+    if not ci or ci[0] is None or ci[1] is None:
+        return ""
+    return f" [{fmt(ci[0], digits)}, {fmt(ci[1], digits)}]"
 
 
 def fmt(value, digits=3, unit=""):
@@ -486,6 +646,11 @@ def key_label(key):
         "disturbance.current.speed": "current speed (L/s)",
         "disturbance.gust.std": "gust std (L/s)",
         "pv.detector": "detector",
+        "pv.cusum.threshold": "CUSUM threshold h (L)",
+        "pv.cusum.drift": "CUSUM drift ν (L)",
+        "pv.window.threshold": "window-sum threshold (L)",
+        "pv.window.length": "window length (steps)",
+        "faults": "faults",
     }
     if key in names:
         return names[key]
@@ -684,8 +849,10 @@ def event_summary(run, short=False):
                 lines.append(f"t={e['step']}: {text}")
             continue
         if t == "link_declared_failed":
+            why = (f"r = {fmt(e.get('residual'))} L, detector statistic {fmt(e.get('statistic'))}"
+                   if finite(e.get("residual")) else "messages missing")
             lines.append(f"step {e['step']}: link {arrow(e.get('sender'), e.get('receiver'))} declared "
-                         f"failed (r = {fmt(e.get('residual'))} L)")
+                         f"failed ({why})")
         elif t == "backup_activated":
             lines.append(f"step {e['step']}: backup {arrow(e.get('sender'), e.get('receiver'))} activated")
         elif t == "isolated":

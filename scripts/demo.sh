@@ -55,5 +55,5 @@ echo
 echo "results in $results/ ($(($(date +%s) - start)) s):"
 echo "  report.md                 the report: every figure with what it shows, a table per sweep"
 echo "  figures/                  $figures PNG figures (trajectory_*, formation_error_*, algorithms_*, roc_*, solve_time_*, ...)"
-echo "  paper*.json               usvdmpc.run/1 documents of the paper scenarios"
-echo "  sigma_sweep_summary.json  usvdmpc.summary/1 of the σ sweep; sigma_sweep_trials.jsonl one line per trial"
+echo "  paper*.json               usvdmpc.run/2 documents of the paper scenarios"
+echo "  sigma_sweep_summary.json  usvdmpc.summary/2 of the σ sweep; sigma_sweep_trials.jsonl one usvdmpc.trial/2 line per trial"
