@@ -7,7 +7,7 @@ packages=(
   build-essential cmake ninja-build git pkg-config
   libceres-dev libeigen3-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
-  python3-matplotlib python3-numpy
+  python3-matplotlib python3-numpy python3-jsonschema
 )
 
 missing=()
