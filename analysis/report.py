@@ -21,6 +21,7 @@ sys.dont_write_bytecode = True  # no __pycache__ beside the scripts
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import usvdmpc_io as io  # noqa: E402
 import compare_algorithms  # noqa: E402
+import compare_cells  # noqa: E402
 import plot_run  # noqa: E402
 import plot_sweep  # noqa: E402
 
@@ -248,7 +249,7 @@ def compare_section(report, runs, fig):
 # Sweeps
 
 
-def sweep_section(report, summary, figures, trials_path=None, trials=None):
+def sweep_section(report, summary, figures, trials_path=None, trials=None, paired=True):
     grid = plot_sweep.prepare(summary)
     by_cell = plot_sweep._trial_index(grid, trials, summary["_path"], trials_path) if trials else None
     spec = summary.get("sweep") or {}
@@ -367,8 +368,42 @@ def sweep_section(report, summary, figures, trials_path=None, trials=None):
                                "upper failures/not converged", "lower CPU p50/p95/p99", "lower wall p99",
                                "lower preempted", "lower failures/not converged"], rows)
     roc_section(report, grid, by_cell)
+    if trials and paired:
+        paired_section(report, trials, trials_path)
     for fig in figures:
         report.figure(fig)
+
+
+def paired_section(report, trials, trials_path):
+    """Paired comparisons of the sweep's cells from its trials (compare_cells.py)."""
+    t = compare_cells.Trials(trials, trials_path)
+    pairs, what, left_out = compare_cells.auto_pairs(t)
+    if not pairs:
+        return
+    results = [compare_cells.compare(t, a, b) for a, b in pairs]
+    report.add(f"**Paired comparisons** ({what}; `analysis/compare_cells.py` on "
+               f"[{os.path.basename(trials_path)}]({report.rel(trials_path)})): trial k sees the same draws in "
+               "every cell, so trials pair by index. Success and detection: A's and B's rates over the paired "
+               "trials (detection over the paired faults), the discordant pairs (A only / B only) and McNemar's "
+               "exact two-sided p-value (false alarms: trials with one); peak formation error and detection delay: the mean paired difference "
+               "B − A with a paired bootstrap 95% interval (10,000 resamples, seeded)"
+               + (f"; {left_out} more pairs left out" if left_out else "") + ".")
+    report.add("")
+    rows = []
+    for r in results:
+        row = [t.label(r["a"]["cell"]), t.label(r["b"]["cell"]), r["paired_trials"]]
+        for key in ("success", "detection", "false_alarm"):
+            b = r[key]
+            row.append("—" if not b else f"{io.fmt_rate(b['a_rate'])} / {io.fmt_rate(b['b_rate'])}; "
+                                         f"{b['a_only']}/{b['b_only']}; p = {compare_cells.fmt_p(b['p_value'])}")
+        for key in ("peak_formation_error", "detection_delay"):
+            d = r["differences"][key]
+            row.append("—" if not d["pairs"] else
+                       f"{io.fmt(d['mean_difference'])}{io.fmt_ci(d['ci95'])} (n={d['pairs']})")
+        rows.append(row)
+    report.table(["A", "B", "paired trials", "success A / B; discordant; McNemar",
+                  "detection A / B; discordant; McNemar", "false alarms A / B; discordant; McNemar",
+                  "peak E: B − A [95%]", "delay: B − A [95%] (steps)"], rows)
 
 
 def _rate(entry):
@@ -506,6 +541,8 @@ def main():
                         help="a usvdmpc.summary/2 file (repeatable)")
     parser.add_argument("--trials", action="append", default=[], metavar="TRIALS.jsonl",
                         help="per-trial records, matched to --summary in order (repeatable)")
+    parser.add_argument("--no-paired", action="store_true",
+                        help="leave out the paired comparisons of cells that --trials otherwise adds")
     parser.add_argument("--bench", metavar="BENCH.json", help="Google Benchmark JSON (scripts/bench.sh)")
     parser.add_argument("--title", default="usvdmpc results", help="the report's title")
     args = parser.parse_args()
@@ -580,7 +617,7 @@ def main():
         report.add(f"## Sweep {name}")
         report.add("")
         figures = plot_sweep.plot_sweep(summary, fig_dir, name, trial_records, trials_path=trials_path)
-        sweep_section(report, summary, figures, trials_path, trial_records)
+        sweep_section(report, summary, figures, trials_path, trial_records, not args.no_paired)
         pooled = plot_sweep.pool(summary["cells"])
         text = (f"Sweep {name}: {pooled['trials']} trials in {len(summary['cells'])} cells"
                 + ("" if summary.get("complete", True) else " (incomplete)") + ".")

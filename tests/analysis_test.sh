@@ -62,7 +62,7 @@ expect_bad() {
 }
 
 # --- every script answers --help -------------------------------------------------------------
-for script in plot_run compare_algorithms plot_sweep report; do
+for script in plot_run compare_algorithms plot_sweep report compare_cells; do
   run "help_$script" "$py" "$analysis/$script.py" --help
 done
 
@@ -267,6 +267,81 @@ if [[ -s $summary ]]; then
 fi
 expect_bad wrong_schema_report "$py" "$analysis/report.py" --out "$tmp/bad/report.md" --summary "$runs/paper_faults_dmpc_pv.json"
 expect_bad malformed_report "$py" "$analysis/report.py" --out "$tmp/bad/report.md" --run "$tmp/malformed.json"
+# --- paired comparisons on hand-made trials whose answers are known ------------------------------
+# Cells 0 (σ = 0.3) and 1 (σ = 0.8), 12 trials. Success: trials 0–9 succeed in A only (10
+# discordant pairs, all one way: p = 2·0.5^10), 10–11 in both. Detection: 6 faults in A only, 1 in
+# B only (p = 2·(1 + 7)/2^7 = 0.125). Peak error: B = A + 0.5 in every trial. Delay: where both
+# detect (trials 7–11), B is 2 steps later.
+"$py" - "$tmp/paired.jsonl" << 'PYEOF'
+import json, sys
+def metrics(success, detected, delay, peak):
+    return {"converged_step": 5, "final_formation_error": 0.01, "peak_formation_error": peak,
+            "rms_formation_error": 0.02, "excursions": [], "longest_excursion": 0, "unrecovered": False,
+            "false_alarms": 0, "isolated_vessels": 0, "diverged": False, "success": success,
+            "post_verification": True,
+            "faults": [{"detected": detected, "detection_delay": delay if detected else None,
+                        "detected_late": False, "late_after_end": None, "onset": None, "recovery_steps": 0,
+                        "out_of_band_steps": 0, "peak_formation_error": 0.05}]}
+lines = []
+for cell, sigma in ((0, 0.3), (1, 0.8)):
+    for k in range(12):
+        a = cell == 0
+        success = True if k >= 10 else a
+        detected = (a if k <= 5 else (not a) if k == 6 else True)
+        delay = 0 if a else 2
+        peak = 0.1 * k + (0.0 if a else 0.5)
+        lines.append({"schema": "usvdmpc.trial/2", "sweep": None, "sweep_hash": "0123456789abcdef",
+                      "cell": cell, "params": {"pv.sigma": sigma, "algorithm": "dmpc_pv"}, "trial": k, "seed": 1,
+                      "draws": {}, "status": "completed", "metrics": metrics(success, detected, delay, peak),
+                      "solver": {"upper": {"solves": 1, "iterations": 1, "failures": 0, "not_converged": 0},
+                                 "lower": {"solves": 1, "iterations": 1, "failures": 0, "not_converged": 0}},
+                      "scenario": {}})
+open(sys.argv[1], "w").write("".join(json.dumps(l) + "\n" for l in lines))
+PYEOF
+run help_compare_cells "$py" "$analysis/compare_cells.py" --help
+if run paired "$py" "$analysis/compare_cells.py" "$tmp/paired.jsonl" --cells pv.sigma=0.3 pv.sigma=0.8 \
+    --out-dir "$tmp/paired"; then
+  expect_png "$tmp/paired/paired_0_vs_1.png"
+  if "$py" - "$tmp/paired/paired_0_vs_1.json" > "$tmp/paired_check.txt" 2>&1 << 'PYEOF'
+import json, sys
+r = json.load(open(sys.argv[1]))
+s, d = r["success"], r["detection"]
+assert r["paired_trials"] == 12, r["paired_trials"]
+assert (s["a_only"], s["b_only"], s["both"], s["neither"]) == (10, 0, 2, 0), s
+assert s["p_value"] == 2 * 0.5 ** 10, s["p_value"]
+assert (d["a_only"], d["b_only"]) == (6, 1) and abs(d["p_value"] - 0.125) < 1e-15, d
+peak = r["differences"]["peak_formation_error"]
+assert peak["pairs"] == 12 and abs(peak["mean_difference"] - 0.5) < 1e-12, peak
+assert abs(peak["ci95"][0] - 0.5) < 1e-12 and abs(peak["ci95"][1] - 0.5) < 1e-12, peak
+delay = r["differences"]["detection_delay"]
+assert delay["pairs"] == 5 and delay["mean_difference"] == 2 and delay["ci95"] == [2.0, 2.0], delay
+assert r["false_alarm"]["discordant"] == 0 and r["false_alarm"]["p_value"] == 1.0, r["false_alarm"]
+print("ok")
+PYEOF
+  then pass; else fail "paired comparison: $(tail -3 "$tmp/paired_check.txt")"; fi
+  if grep -q "McNemar exact p = 0.00195" "$tmp/paired.stdout"; then pass; else fail "compare_cells table: $(head -5 "$tmp/paired.stdout")"; fi
+fi
+# Cells by index give the same numbers; the bootstrap is seeded (same interval twice).
+if run paired_index "$py" "$analysis/compare_cells.py" "$tmp/paired.jsonl" --cells 0 1; then
+  if diff <(grep -v '^[AB] = ' "$tmp/paired.stdout" | grep -v '^/') <(grep -v '^[AB] = ' "$tmp/paired_index.stdout") > /dev/null; then
+    pass
+  else
+    fail "compare_cells: cells by index and by params differ"
+  fi
+fi
+# A paired bootstrap on the real tiny sweep: Algorithm 1 against Algorithm 3, one comparison per
+# σ and N_p.
+if [[ -s $trials && $has_sweep -eq 1 ]]; then
+  if run paired_sweep "$py" "$analysis/compare_cells.py" "$trials" --cells algorithm=dmpc_pv algorithm=dmpc_no_pv; then
+    n=$(grep -c '^A = ' "$tmp/paired_sweep.stdout")
+    if [[ $n -eq 4 ]]; then pass; else fail "compare_cells on the tiny sweep: $n comparisons, expected 4"; fi
+  fi
+  if grep -q '^\*\*Paired comparisons\*\*' "$report"; then pass; else fail "report has no paired comparison"; fi
+fi
+expect_bad paired_unknown_key "$py" "$analysis/compare_cells.py" "$tmp/paired.jsonl" --cells horizon.np=5 pv.sigma=0.8
+expect_bad paired_no_cell "$py" "$analysis/compare_cells.py" "$tmp/paired.jsonl" --cells 0 7
+expect_bad paired_bad_file "$py" "$analysis/compare_cells.py" "$tmp/bad_trials.jsonl" --cells 0 1
+
 # The error names the file and what is wrong.
 if grep -q "malformed.json: malformed JSON" "$tmp/malformed_run.stderr" &&
    grep -q "summary_schema.json: schema 'usvdmpc.summary/2', expected 'usvdmpc.run/2'" "$tmp/wrong_schema_run.stderr" &&
