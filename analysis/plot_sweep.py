@@ -533,11 +533,13 @@ def plot_detection(grid, out_dir, name):
         varying = grid.varying(rest)
         x_key = grid.primary(varying)
         facet_keys = [k for k in varying if k != x_key]
+        const = grid.subset(rest).constant()  # e.g. algorithm = dmpc_pv: the only one with detection
         for pairs, sub in grid.groups(rest, facet_keys):
             if x_key:
                 order = [io.hashable(v) for v in grid.values[x_key]]
                 sub = sorted(sub, key=lambda c: order.index(io.hashable(c["params"].get(x_key))))
-            panels.append((grid.combo_label(pairs, short=True) if pairs else "cells with faults and post-verification",
+            panels.append((grid.combo_label(const + pairs, short=True) if const + pairs
+                           else "cells with faults and post-verification",
                            io.key_label(x_key) if x_key else "cell",
                            [_detection_entry_of_cell(grid, c, x_key) for c in sub],
                            "false alarms (same cells)"))

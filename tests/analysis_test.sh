@@ -150,14 +150,6 @@ io.load_summary(sys.argv[2]); io.load_trials(sys.argv[3])' "$analysis" "$tmp/fix
   "$tmp/fixture/trials_fixture.jsonl"
 
 if [[ -s $summary ]]; then
-  # Without --trials (per-cell percentiles only).
-  if run plot_sweep_cells "$py" "$analysis/plot_sweep.py" "$summary" --out-dir "$tmp/sweep_figs" --name cells; then
-    for kind in roc detection outcomes recovery solve_time_cdf solve_time_vs_horizon; do
-      expect_png "$tmp/sweep_figs/${kind}_cells.png"
-    done
-    n=$(ls "$tmp/sweep_figs"/success_heatmap_cells_*.png 2> /dev/null | wc -l)
-    if [[ $n -ge 3 ]]; then pass; else fail "expected 3 success heat maps (3 swept keys), got $n"; fi
-  fi
   # A heat map never pools over a key that varies: the N_p × σ map of the tiny sweep has one
   # panel per algorithm, and each of its squares is one cell.
   if "$py" - "$analysis" "$summary" "$tmp/heat_check" > "$tmp/heat_check.txt" 2>&1 << 'PYEOF'
@@ -193,8 +185,14 @@ report=$tmp/results/report.md
 report_args=(--out "$report" --run "$runs/paper_faults_dmpc_pv.json"
              --compare "$runs/paper_faults_dmpc_pv.json" "$runs/paper_faults_decentralized.json"
              "$runs/paper_faults_dmpc_no_pv.json")
-if [[ -s $summary ]]; then report_args+=(--summary "$summary" --trials "$trials"); fi
-if [[ -s $det_summary ]]; then report_args+=(--summary "$det_summary" --trials "$det_trials"); fi
+# The detector sweep with its trials, the tiny sweep without (per-cell percentiles only; --trials
+# are matched to --summary in order).
+if [[ -s $det_summary ]]; then
+  report_args+=(--summary "$det_summary" --trials "$det_trials")
+  [[ -s $summary ]] && report_args+=(--summary "$summary")
+elif [[ -s $summary ]]; then
+  report_args+=(--summary "$summary" --trials "$trials")
+fi
 if run report "$py" "$analysis/report.py" "${report_args[@]}"; then
   if [[ -s $report ]]; then pass; else fail "no report at $report"; fi
   n=0
@@ -217,6 +215,13 @@ if run report "$py" "$analysis/report.py" "${report_args[@]}"; then
                  "upper preempted" "| late |" "| out of band (steps) |" "CPU p50 / p95 / max"; do
     if grep -qF -- "$heading" "$report"; then pass; else fail "report has no column '$heading'"; fi
   done
+  if [[ -s $summary ]]; then
+    for kind in roc detection outcomes recovery solve_time_cdf solve_time_vs_horizon; do
+      expect_png "$tmp/results/figures/${kind}_tiny_sweep.png"
+    done
+    n=$(ls "$tmp/results/figures"/success_heatmap_tiny_sweep_*.png 2> /dev/null | wc -l)
+    if [[ $n -ge 3 ]]; then pass; else fail "expected 3 success heat maps (3 swept keys), got $n"; fi
+  fi
   if [[ -s $det_summary ]]; then
     for kind in roc detection outcomes detection_delay recovery formation_error; do
       expect_png "$tmp/results/figures/${kind}_detectors.png"
