@@ -235,7 +235,7 @@ def compare(trials, a, b, resamples=RESAMPLES, seed=SEED):
     det = binary_pairs(_per_fault(trials, a, "detected"), _per_fault(trials, b, "detected"))
     out["detection"] = det if det["pairs"] else None
     # A trial with a false alarm, where both cells run post-verification.
-    fa = binary_pairs(*({k: (m.get("false_alarms") > 0 if m.get("post_verification") else None)
+    fa = binary_pairs(*({k: ((m.get("false_alarms") or 0) > 0 if m.get("post_verification") else None)
                          for k, m in trials.by_cell.get(c, {}).items()} for c in (a, b)))
     out["false_alarm"] = fa if fa["pairs"] else None
     out["differences"] = {}

@@ -18,9 +18,9 @@ what it needs; a figure with more panels than fit on a page continues in NAME_2.
   detection_delay_NAME.png         detection-delay distribution per cell
   recovery_NAME.png                recovery steps and steps out of band per cell
   formation_error_NAME.png         peak and RMS formation-error distribution per cell
-  solve_time_cdf_NAME.png          solve-time CDF per layer, CPU time per solve and wall time
+  solve_time_cdf_NAME.png          solve-time CDF per layer (wall) and CPU time per step
                                    (approximate: from the per-cell percentiles)
-  solve_time_vs_horizon_NAME.png   CPU time per solve against N_p per layer (horizon.np swept)
+  solve_time_vs_horizon_NAME.png   wall time per solve against N_p per layer (horizon.np swept)
 
 Distributions come from the per-cell mean/p50/p95/max of the summary, or from the per-trial
 records when --trials TRIALS.jsonl (from `usvdmpc sweep --trials-out`) is given. The cells'
@@ -1025,41 +1025,36 @@ def _tail_inverse(y):
     return 1.0 - 10.0 ** (-np.asarray(y, dtype=float))
 
 
-def _cpu(c, layer):
-    return io.dig(c, "cpu_time_us", layer, "per_solve") or {}
-
-
 def plot_solve_cdf(grid, out_dir, name):
     plt = io.pyplot()
     cells = grid.cells
-    if not any(io.finite(io.dig(c, "solve_time_us", "upper", "p50")) or io.finite(_cpu(c, "upper").get("p50"))
-               for c in cells):
+    if not any(io.finite(io.dig(c, "solve_time_us", "upper", "p50")) for c in cells):
         return []
     color_key = NP if NP in grid.swept else ("algorithm" if "algorithm" in grid.swept else grid.primary())
     color_vals = grid.values[color_key] if color_key else [None]
     numeric = bool(color_key) and grid.numeric(color_key)
     cmap = plt.get_cmap("viridis" if numeric else "tab10")
-    fig, axes = plt.subplots(1, 2, figsize=(13, 5.8))
-    for ax, layer in zip(axes, ("upper", "lower")):
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5.8))
+    panels = (("upper", ("solve_time_us", "upper"), "upper-layer wall time per solve"),
+              ("lower", ("solve_time_us", "lower"), "lower-layer wall time per solve"),
+              ("step", ("cpu_time_us", "per_step"), "thread CPU time per step (all solves)"))
+    for ax, (title, path, xlabel) in zip(axes, panels):
         for vi, v in enumerate(color_vals):
             color = cmap(0.9 * vi / max(len(color_vals) - 1, 1)) if numeric else cmap(vi % 10)
             sub = grid.where([(color_key, v)]) if color_key else cells
             label = grid.label(color_key, v) if color_key else "all cells"
-            for src, style, width, alpha in (("cpu", "-", 1.1, 0.8), ("wall", ":", 0.9, 0.6)):
-                first = True
-                for c in sub:
-                    s = _cpu(c, layer) if src == "cpu" else (io.dig(c, "solve_time_us", layer) or {})
-                    count = io.num(s.get("count"))
-                    qmax = 1.0 - 0.5 / count if math.isfinite(count) and count >= 1 else 0.999
-                    pts = [(io.num(s.get(k)), q) for k, q in (("p50", 0.5), ("p95", 0.95), ("p99", 0.99), ("max", qmax))]
-                    pts = [(x, q) for x, q in pts if math.isfinite(x) and x > 0]
-                    if not pts:
-                        continue
-                    ax.plot([p[0] for p in pts], [p[1] for p in pts], color=color, linestyle=style,
-                            marker="o" if src == "cpu" else None, markersize=3, linewidth=width,
-                            alpha=alpha if len(sub) > 1 else 1.0,
-                            label=(label if src == "cpu" else None) if first else None)
-                    first = False
+            first = True
+            for c in sub:
+                s = io.dig(c, *path) or {}
+                count = io.num(s.get("count"))
+                qmax = 1.0 - 0.5 / count if math.isfinite(count) and count >= 1 else 0.999
+                pts = [(io.num(s.get(k)), q) for k, q in (("p50", 0.5), ("p95", 0.95), ("p99", 0.99), ("max", qmax))]
+                pts = [(x, q) for x, q in pts if math.isfinite(x) and x > 0]
+                if not pts:
+                    continue
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], color=color, marker="o", markersize=3,
+                        linewidth=1.0, alpha=0.8 if len(sub) > 1 else 1.0, label=label if first else None)
+                first = False
         ax.set_xscale("log")
         ax.set_yscale("function", functions=(_tail_forward, _tail_inverse))
         ticks = [0.5, 0.9, 0.95, 0.99, 0.999]
@@ -1067,26 +1062,23 @@ def plot_solve_cdf(grid, out_dir, name):
         ax.set_yticklabels([f"{t:g}" for t in ticks])
         ax.set_ylim(0.4, 0.9995)
         io.nice_log_ticks(ax, "x")
-        ax.set_xlabel(f"{layer}-layer time per solve (µs, log scale)")
+        ax.set_xlabel(f"{xlabel} (µs, log scale)")
         ax.set_ylabel("fraction ≤ time (tail-stretched scale)")
-        ax.set_title(f"{layer.capitalize()} layer")
-        handles, labels = ax.get_legend_handles_labels()
-        handles += [plt.Line2D([], [], color="0.3", linestyle="-", marker="o", markersize=3),
-                    plt.Line2D([], [], color="0.3", linestyle=":")]
-        labels += ["CPU time per solve (per batch)", "wall time per solve"]
-        ax.legend(handles, labels, title=io.key_label(color_key) if color_key else None, fontsize=7,
-                  title_fontsize=8, loc="upper left")
-    fig.suptitle(f"Solve-time CDF per layer — {name} (approximate, from per-cell percentiles)")
+        ax.set_title(title.capitalize() if title != "step" else "Whole step, CPU clock")
+        ax.legend(title=io.key_label(color_key) if color_key else None, fontsize=7, title_fontsize=8,
+                  loc="upper left")
+    fig.suptitle(f"Solve-time CDFs — {name} (approximate, from per-cell percentiles)")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     path = io.save(fig, out_dir, f"solve_time_cdf_{name}.png")
     return [io.Figure(path, f"Solve-time CDF per layer — {name}",
-                      f"Distribution of the time of one solve (µs, log scale), upper layer (DMPC, left) and "
-                      f"lower layer (MPC, right), coloured by {color_key or 'cell'}: solid, the thread's CPU time "
-                      f"per solve averaged over each batch (one layer, one step; preemption cannot inflate it); "
-                      f"dotted, the wall time of each solve, whose tail holds the time the thread waited for a "
-                      f"core. Each line is one cell through its p50, p95, p99 and maximum (the maximum drawn at "
-                      f"F = 1 − 1/(2·count)); below p50 the summary says nothing. The vertical scale stretches "
-                      f"the tail (−log₁₀(1 − F)).")]
+                      f"Distribution of the wall time of one solve (µs, log scale) for the upper layer (DMPC, "
+                      f"left) and the lower layer (MPC, middle), and of the thread's CPU time per simulation "
+                      f"step (right: every solve of the step, not inflated by preemption), coloured by "
+                      f"{color_key or 'cell'}. A wall-time tail that the CPU-time tail does not share is the "
+                      f"machine's (the thread waited for a core); each cell's preempted fraction is in the "
+                      f"report. Each line is one cell through its p50, p95, p99 and maximum (the maximum drawn "
+                      f"at F = 1 − 1/(2·count)); below p50 the summary says nothing. The vertical scale "
+                      f"stretches the tail (−log₁₀(1 − F)).")]
 
 
 def plot_solve_vs_horizon(grid, out_dir, name):
@@ -1108,7 +1100,7 @@ def plot_solve_vs_horizon(grid, out_dir, name):
             xs, p50, hi, p99 = [], [], [], []
             for n in nps:
                 cells = grid.where(spairs + [(NP, n)])
-                stats = [_cpu(c, layer) or io.dig(c, "solve_time_us", layer) or {} for c in cells]
+                stats = [io.dig(c, "solve_time_us", layer) or {} for c in cells]
                 w = [io.num(s.get("count")) if io.finite(s.get("count")) else 1.0 for s in stats]
 
                 def avg(key):
@@ -1139,7 +1131,7 @@ def plot_solve_vs_horizon(grid, out_dir, name):
         ax.minorticks_off()
         io.nice_log_ticks(ax, "y")
         ax.set_xlabel("prediction horizon N_p (steps, log scale)")
-        ax.set_ylabel(f"{layer}-layer CPU time per solve (µs, log scale)")
+        ax.set_ylabel(f"{layer}-layer wall time per solve (µs, log scale)")
         ax.set_title(f"{layer.capitalize()} layer")
     legend_handles, legend_labels = [], []
     for si, spairs in enumerate(series):
@@ -1157,11 +1149,11 @@ def plot_solve_vs_horizon(grid, out_dir, name):
                ncol=2 if len(legend_labels) > 4 else len(legend_labels), fontsize=8)
     pooled = (f"; the cells of each point differ in {', '.join(pooled_keys)} and are combined by the "
               f"count-weighted mean of their percentiles (approximate)") if pooled_keys else ""
-    fig.suptitle(f"CPU time per solve against the prediction horizon — {name}")
+    fig.suptitle(f"wall time per solve against the prediction horizon — {name}")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     path = io.save(fig, out_dir, f"solve_time_vs_horizon_{name}.png")
     return [io.Figure(path, f"Solve time against N_p — {name}",
-                      f"Median CPU time per solve per layer (dot; bar up to p95, triangle p99) against the "
+                      f"Median wall time per solve per layer (dot; bar up to p95, triangle p99) against the "
                       f"prediction horizon N_p on log–log axes, with the fitted power of N_p{pooled}. "
                       + ("; ".join(notes) + "." if notes else ""))]
 

@@ -50,9 +50,10 @@ GLOSSARY = """\
   `hold` steps; one still open at the last step is **unrecovered**. **Isolated**: a follower
   left with no healthy sender at the end (it dead-reckons the reference; an isolated fleet can
   look in formation, so it is reported beside success).
-- **Solve times**: the thread's CPU time per solve (averaged over each batch: one layer, one
-  step) is what the solver costs; wall time also holds the time the thread waited for a core,
-  whose share is the **preempted fraction**.
+- **Solve times**: the wall time of each solve, and the thread's CPU time of each simulation
+  step (all its solves; one CPU clock read per step). Wall time also holds the time the thread
+  waited for a core (wall − CPU per step), whose share is the **preempted fraction**: a
+  wall-time tail with a high preempted fraction is the machine's, not the solver's.
 - **Rates** carry Wilson 95% intervals `[lo, hi]`; "—" means not applicable (e.g. detection
   rates of algorithms without post-verification) or no data.
 - **Algorithms** (paper §5.2): Algorithm 1 = `dmpc_pv` (DMPC with post-verification),
@@ -166,22 +167,22 @@ def run_section(report, run, figures):
         report.add("Post-verification events: none.")
         report.add("")
     solver = run.get("solver") or {}
+    timing = run.get("timing") or {}
     rows = []
     for layer in ("upper", "lower"):
         sv = solver.get(layer) or {}
-        cpu = sv.get("cpu_us_per_solve") or {}
         rows.append([layer, io.fmt(sv.get("count")),
-                     f"{io.fmt(cpu.get('p50'))} / {io.fmt(cpu.get('p95'))} / {io.fmt(cpu.get('max'))}",
-                     f"{io.fmt(sv.get('p50_us'))} / {io.fmt(sv.get('p95_us'))} / {io.fmt(sv.get('max_us'))}",
-                     io.fmt_rate(sv.get("preempted_fraction")),
+                     f"{io.fmt(sv.get('p50_us'))} / {io.fmt(sv.get('p95_us'))} / {io.fmt(sv.get('p99_us'))} / {io.fmt(sv.get('max_us'))}",
                      io.fmt(sv.get("mean_iterations")), io.fmt(sv.get("failures")), io.fmt(sv.get("not_converged"))])
     if any(solver.get(layer) for layer in ("upper", "lower")):
-        report.add("Solve times (µs per solve, on this machine): CPU time per solve (each batch's thread CPU "
-                   "time over its solves) and wall time per solve; the preempted fraction is the share of the "
-                   "layer's wall time the thread spent waiting for a core.")
+        step = timing.get("step_cpu_us") or {}
+        report.add("Solve times (µs, on this machine): the wall time of each solve per layer; the thread's CPU "
+                   f"time per step (all solves of the step) p50 {io.fmt(step.get('p50'))}, p95 "
+                   f"{io.fmt(step.get('p95'))}, max {io.fmt(step.get('max'))} µs; preempted fraction of the "
+                   f"trial's wall time {io.fmt_rate(timing.get('preempted_fraction'))}.")
         report.add("")
-        report.table(["layer", "solves", "CPU p50 / p95 / max", "wall p50 / p95 / max", "preempted",
-                      "iterations/solve", "failures", "not converged"], rows)
+        report.table(["layer", "solves", "wall p50 / p95 / p99 / max", "iterations/solve", "failures",
+                      "not converged"], rows)
         mtr = io.dig(solver, "upper", "max_terminal_residual")
         if io.finite(mtr):
             report.add(f"Largest upper-layer terminal residual √w_T·‖z^p(N_p) − z_des(N_p)‖: {io.fmt(mtr)}.")
@@ -350,23 +351,24 @@ def sweep_section(report, summary, figures, trials_path=None, trials=None, paire
         report.table(key_header + ["detector", "faults", "detection", "late detection", "false alarms",
                                    "delay p50/p95/max", "recovered: p50/p95/max", "out of band p50/p95/max"], rows)
 
-    report.add("**Solve times per cell** (µs per solve): CPU time per solve (per batch, not inflated by "
-               "preemption), wall-time p99, and the preempted fraction of each layer's wall time.")
+    report.add("**Solve times per cell** (µs): wall time per solve per layer (p50/p95/p99), the thread's "
+               "CPU time per step (all solves of a step; not inflated by preemption) and the preempted "
+               "fraction of the wall time.")
     report.add("")
     rows = []
     for c in grid.cells:
         row = [c["_index"]] + params(c)
         for layer in ("upper", "lower"):
-            cpu = io.dig(c, "cpu_time_us", layer, "per_solve") or {}
             wall = io.dig(c, "solve_time_us", layer) or {}
-            row += [f"{io.fmt(cpu.get('p50'))} / {io.fmt(cpu.get('p95'))} / {io.fmt(cpu.get('p99'))}",
-                    io.fmt(wall.get("p99")),
-                    io.fmt_rate(io.dig(c, "cpu_time_us", layer, "preempted_fraction")),
+            row += [f"{io.fmt(wall.get('p50'))} / {io.fmt(wall.get('p95'))} / {io.fmt(wall.get('p99'))}",
                     f"{io.fmt(io.dig(c, 'solver', layer, 'failures'))}/{io.fmt(io.dig(c, 'solver', layer, 'not_converged'))}"]
+        step = io.dig(c, "cpu_time_us", "per_step") or {}
+        row += [f"{io.fmt(step.get('p50'))} / {io.fmt(step.get('p95'))} / {io.fmt(step.get('p99'))}",
+                io.fmt_rate(io.dig(c, "cpu_time_us", "preempted_fraction"))]
         rows.append(row)
-    report.table(key_header + ["upper CPU p50/p95/p99", "upper wall p99", "upper preempted",
-                               "upper failures/not converged", "lower CPU p50/p95/p99", "lower wall p99",
-                               "lower preempted", "lower failures/not converged"], rows)
+    report.table(key_header + ["upper wall p50/p95/p99", "upper failures/not converged",
+                               "lower wall p50/p95/p99", "lower failures/not converged",
+                               "CPU per step p50/p95/p99", "preempted"], rows)
     roc_section(report, grid, by_cell)
     if trials and paired:
         paired_section(report, trials, trials_path)

@@ -256,8 +256,10 @@ class _Checker:
 
 def _validate_metrics(c, m, where, faults_len=None):
     """The §11 metrics of one trial (run documents and trials lines)."""
+    # converged_step is null when the formation never converged, false_alarms
+    # without post-verification.
     for key in ("converged_step", "longest_excursion", "false_alarms", "isolated_vessels"):
-        c.get(m, key, where, "int", nullable=(key == "converged_step"))
+        c.get(m, key, where, "int", nullable=key in ("converged_step", "false_alarms"))
     for key in ("final_formation_error", "peak_formation_error", "rms_formation_error"):
         c.get(m, key, where, "number", nullable=True)
     for key in ("success", "diverged", "unrecovered", "post_verification"):
@@ -365,10 +367,14 @@ def _validate_run(doc, path):
             w = f"solver.{layer}"
             for key in ("count", "failures"):
                 c.get(s, key, w, "int", optional=True)
-            for key in ("mean_us", "p50_us", "p95_us", "p99_us", "max_us", "cpu_us", "wall_us",
-                        "preempted_fraction", "mean_iterations"):
+            for key in ("mean_us", "p50_us", "p95_us", "p99_us", "max_us", "mean_iterations"):
                 c.get(s, key, w, "number", optional=True, nullable=True)
-            _stats(c, s, w, "cpu_us_per_solve")
+    timing = c.get(doc, "timing", "", "object", optional=True)
+    if timing is not None:
+        for key in ("cpu_us", "wall_us", "preempted_fraction"):
+            c.get(timing, key, "timing", "number", optional=True, nullable=True)
+        for key in ("step_cpu_us", "step_preempted_us"):
+            _stats(c, timing, "timing", key)
 
 
 def _validate_trial(rec, where):
@@ -439,11 +445,9 @@ def _validate_summary(doc, path):
         for layer in ("upper", "lower"):
             _stats(c, st, f"{w}.solve_time_us", layer)
         cpu = c.get(cell, "cpu_time_us", w, "object")
-        for layer in ("upper", "lower"):
-            lw = f"{w}.cpu_time_us"
-            lay = c.get(cpu, layer, lw, "object")
-            _stats(c, lay, f"{lw}.{layer}", "per_solve")
-            c.get(lay, "preempted_fraction", f"{lw}.{layer}", "number", nullable=True)
+        for key in ("per_step", "preempted_us_per_step"):
+            _stats(c, cpu, f"{w}.cpu_time_us", key)
+        c.get(cpu, "preempted_fraction", f"{w}.cpu_time_us", "number", nullable=True)
     roc = c.get(doc, "roc", "", "array")
     for i, curve in enumerate(roc):
         w = f"roc[{i}]"

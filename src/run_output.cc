@@ -119,7 +119,7 @@ json TrialMetricsJson(const TrialMetrics& m) {
           {"excursions", excursions},
           {"longest_excursion", m.longest_excursion()},
           {"unrecovered", m.unrecovered()},
-          {"false_alarms", m.false_alarms},
+          {"false_alarms", pv ? json(m.false_alarms) : json(nullptr)},
           {"isolated_vessels", m.isolated_vessels},
           {"diverged", m.diverged},
           {"success", m.success},

@@ -63,7 +63,14 @@ json CellSummaryJson(const SweepSpec& spec,
     }
   }
   const json faults = DocumentValue(doc, "faults");
+  const CellLocation at = LocateCell(spec, cell);
+  json keys = json::array();
+  for (const GridAxis& axis : spec.grids[at.grid].axes) keys.push_back(axis.path);
   json out = {{"params", CellParams(spec, cell)},
+              // Which sub-grid of `grid` the cell comes from and the keys it
+              // sets (in file order): the other params are base values.
+              {"grid_index", at.grid},
+              {"grid_keys", keys},
               {"detector", detector},
               {"faults_per_trial", faults.is_array() ? faults.size() : 0}};
   out.update(acc.Statistics());
@@ -179,11 +186,16 @@ json RocCurves(const json& cells) {
                                     {"detection_rate", (*best)["detection_rate"]},
                                     {"detection_ci95", (*best)["detection_ci95"]},
                                     {"late_rate", (*best)["late_rate"]},
+                                    {"late_ci95", (*best)["late_ci95"]},
                                     {"delay_steps", (*best)["delay_steps"]},
                                     {"false_alarm_rate", (*best)["false_alarm_rate"]},
                                     {"false_alarm_ci95", (*best)["false_alarm_ci95"]}}
                              : json(nullptr);
     }
+    // The false-alarm rates the points cover: an AUC over a narrow range is
+    // mostly the segments drawn to (0, 0) and (1, 1).
+    json fa_range = nullptr;
+    if (!xy.empty()) fa_range = json::array({xy[1][0], xy[xy.size() - 2][0]});
     const int n = static_cast<int>(curve.cells.size());
     out.push_back({{"detector", curve.detector},
                    {"threshold_key", curve.key},
@@ -193,6 +205,7 @@ json RocCurves(const json& cells) {
                                                       : "twin cells where present, else the same cells"},
                    {"points", points},
                    {"auc", auc},
+                   {"false_alarm_range", fa_range},
                    {"operating_points", operating}});
   }
   return out;
@@ -450,6 +463,8 @@ json MergeSummaries(const std::vector<json>& summaries, const std::vector<std::s
   for (size_t c = 0; c < cells.size(); ++c) {
     const json& cell = first["cells"][c];
     json entry = {{"params", cell["params"]},
+                  {"grid_index", cell.value("grid_index", 0)},
+                  {"grid_keys", cell.value("grid_keys", json::array())},
                   {"detector", cell.value("detector", json(nullptr))},
                   {"faults_per_trial", cell.value("faults_per_trial", 0)}};
     entry.update(cells[c].Statistics());
@@ -523,9 +538,7 @@ TrialMetrics TrialMetricsFromJson(const json& m, const std::string& source) {
   out.converged_step = optional_int(m, "converged_step", "");
   out.final_formation_error = real(m, "final_formation_error", "");
   const double peak = real(m, "peak_formation_error", "");
-  if (!std::isnan(peak) || !get(m, "peak_formation_error", "").is_null()) {
-    out.peak_formation_error = peak;
-  }
+  if (!get(m, "peak_formation_error", "").is_null()) out.peak_formation_error = peak;
   out.rms_formation_error = real(m, "rms_formation_error", "");
   const json& excursions = get(m, "excursions", "");
   if (!excursions.is_array()) fail("excursions", "expected a list");
@@ -539,10 +552,10 @@ TrialMetrics TrialMetricsFromJson(const json& m, const std::string& source) {
     x.peak_formation_error = real(excursions[i], "peak_formation_error", where);
     out.excursions.push_back(x);
   }
-  const std::optional<int> false_alarms = optional_int(m, "false_alarms", "");
+  // false_alarms is null without post-verification.
+  out.false_alarms = optional_int(m, "false_alarms", "").value_or(0);
   const std::optional<int> isolated = optional_int(m, "isolated_vessels", "");
-  if (!false_alarms || !isolated) fail("false_alarms", "expected integers");
-  out.false_alarms = *false_alarms;
+  if (!isolated) fail("isolated_vessels", "expected an integer");
   out.isolated_vessels = *isolated;
   out.diverged = boolean(m, "diverged", "");
   out.success = boolean(m, "success", "");

@@ -211,8 +211,8 @@ if run report "$py" "$analysis/report.py" "${report_args[@]}"; then
     if [[ -e "$tmp/results/$link" ]]; then pass; else fail "report links a missing file: $link"; fi
   done < <(grep -o '](\([^)#]*\))' "$report" | sed 's/^](//; s/)$//' | grep -v '^http' | sort -u)
   # The tables carry the /2 fields.
-  for heading in "| success |" "| late detection |" "| excursion |" "| isolated |" "upper CPU p50/p95/p99" \
-                 "upper preempted" "| late |" "| out of band (steps) |" "CPU p50 / p95 / max"; do
+  for heading in "| success |" "| late detection |" "| excursion |" "| isolated |" "CPU per step p50/p95/p99" \
+                 "| preempted |" "| late |" "| out of band (steps) |" "wall p50 / p95 / p99 / max"; do
     if grep -qF -- "$heading" "$report"; then pass; else fail "report has no column '$heading'"; fi
   done
   if [[ -s $summary ]]; then

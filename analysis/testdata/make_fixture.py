@@ -84,7 +84,8 @@ def trial(rng, params, cell, k, seed):
     metrics = {"converged_step": 6, "final_formation_error": rng.uniform(0, 0.05),
                "peak_formation_error": rng.uniform(0.01, 0.1), "rms_formation_error": rng.uniform(0.001, 0.02),
                "excursions": excursions, "longest_excursion": max([x["length"] or 32 for x in excursions], default=0),
-               "unrecovered": any(x["length"] is None for x in excursions), "false_alarms": false_alarms,
+               "unrecovered": any(x["length"] is None for x in excursions),
+               "false_alarms": false_alarms if pv else None,
                "isolated_vessels": 1 if false_alarms > 3 else 0, "diverged": False, "success": success,
                "post_verification": pv, "faults": faults}
     times = {"upper": [rng.lognormvariate(math.log(6.0 * np_ ** 1.6), 0.5) for _ in range(10)],
@@ -105,16 +106,18 @@ def summarize(params, records, times):
     faults = [f for x in m for f in x["faults"]]
     detected = sum(1 for f in faults if f["detected"])
     late = sum(1 for f in faults if f["detected_late"])
-    fa = sum(1 for x in m if x["false_alarms"] > 0)
+    fa = sum(1 for x in m if (x["false_alarms"] or 0) > 0)
     null_rate = {"count": None, "rate": None, "ci95": None}
     det_rate = rate(detected, len(faults)) if pv else null_rate
     fa_rate = rate(fa, n) if pv else null_rate
     rec = [f["recovery_steps"] for f in faults if f["recovery_steps"] is not None]
-    cpu = {layer: {"per_solve": stats([x for t in times for x in t[layer]], count=True, p99=True),
-                   "preempted_fraction": 0.1, "preempted_us_per_batch": stats([0.0], count=True, p99=True)}
-           for layer in ("upper", "lower")}
+    wall = {layer: stats([x for t in times for x in t[layer]], count=True, p99=True) for layer in ("upper", "lower")}
+    steps = [sum(t["upper"]) / 2 + sum(t["lower"]) / 2 for t in times]
+    cpu = {"per_step": stats(steps, count=True, p99=True), "preempted_fraction": 0.1,
+           "preempted_us_per_step": stats([0.0], count=True, p99=True)}
     return {
-        "params": params, "detector": "threshold" if pv else None, "faults_per_trial": len(params["faults"]),
+        "params": params, "grid_index": 0, "grid_keys": list(params), "detector": "threshold" if pv else None,
+        "faults_per_trial": len(params["faults"]),
         "trials": n, "invalid_trials": 0, "failed_trials": 0,
         "success": rate(sum(x["success"] for x in m), n),
         "detection": {"faults": len(faults), "detected": detected if pv else None,
@@ -123,7 +126,7 @@ def summarize(params, records, times):
                       "delay_steps": stats([f["detection_delay"] for f in faults]),
                       "late_after_end_steps": stats([f["late_after_end"] for f in faults]),
                       "false_alarm_trials": fa if pv else None, "false_alarm_rate": fa_rate["rate"],
-                      "false_alarm_ci95": fa_rate["ci95"], "false_alarms": sum(x["false_alarms"] for x in m) if pv else None},
+                      "false_alarm_ci95": fa_rate["ci95"], "false_alarms": sum(x["false_alarms"] or 0 for x in m) if pv else None},
         "recovery_steps": {"recovered": len(rec), "out_of_band": sum(f["onset"] is not None for f in faults), **stats(rec)},
         "out_of_band_steps": stats([f["out_of_band_steps"] for f in faults]),
         "excursions": {"trials": sum(bool(x["excursions"]) for x in m),
@@ -134,7 +137,7 @@ def summarize(params, records, times):
         "converged_step": stats([x["converged_step"] for x in m]),
         "formation_error": {k: stats([x[f"{k}_formation_error"] for x in m]) for k in ("peak", "final", "rms")}
         | {"fault_peak": stats([f["peak_formation_error"] for f in faults])},
-        "solve_time_us": {layer: cpu[layer]["per_solve"] for layer in ("upper", "lower")},
+        "solve_time_us": wall,
         "cpu_time_us": cpu,
         "solver": {layer: {"solves": 10 * n, "failures": 0, "not_converged": 0, "mean_iterations": 2.0}
                    for layer in ("upper", "lower")},
@@ -202,7 +205,7 @@ def main():
                  "build_type": "Release", "ceres_version": "2.1.0", "eigen_version": "3.4.0",
                  "threads": 2, "trials": TRIALS * len(cells), "trials_run": TRIALS * len(cells),
                  "trials_resumed": 0, "wall_seconds": 1.0, "trials_per_second": TRIALS * len(cells),
-                 "seed": 7, "trials_per_cell": TRIALS, "sweep_hash": HASH, "shard": "0/1"},
+                 "seed": 7, "trials_per_cell": TRIALS, "sweep_hash": HASH, "shard": "0/1", "ranks": 1},
         "sweep": {"name": "tiny_sweep", "scenario": "paper_faults.json", "seed": 7, "trials": TRIALS, "grid": GRID,
                   "random": {"faults[0].magnitude": {"uniform": [0.3, 1.5]},
                              "disturbance.gust.std": {"uniform": [0.0, 0.3]}}},
