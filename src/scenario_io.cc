@@ -1,5 +1,6 @@
 #include "usvdmpc/scenario_io.h"
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -1197,10 +1198,16 @@ void CheckOutputFiles(const std::vector<std::string>& outputs,
     if (!fs::is_directory(dir, ec)) {
       throw InputError(out, "", "cannot write an output here: no such directory " + dir.string());
     }
-    if (::access(dir.c_str(), W_OK | X_OK) != 0) {
+    // access() says yes to root on a read-only file system (/proc): create
+    // and remove a probe file, which is what the write will need.
+    const fs::path probe = dir / (".usvdmpc-probe-" + std::to_string(::getpid()));
+    const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
+    if (fd < 0) {
       throw InputError(out, "", "cannot write an output here: " + dir.string() + ": " +
                                     std::strerror(errno));
     }
+    ::close(fd);
+    ::unlink(probe.c_str());
     if (fs::exists(absolute, ec) && ::access(absolute.c_str(), W_OK) != 0) {
       throw InputError(out, "", std::string("cannot write an output here: ") + std::strerror(errno));
     }

@@ -200,6 +200,55 @@ TEST(SweepCellsTest, CartesianProductInFileOrderLastKeyFastest) {
   }
 }
 
+TEST(SweepCellsTest, AListOfGridsIsTheUnionOfTheirProducts) {
+  const SweepSpec spec = Parse(R"({"scenario": "paper.json", "seed": 1, "trials": 2,
+      "grid": [{"pv.detector": ["threshold"], "pv.sigma": [0.2, 0.5]},
+               {"pv.detector": ["cusum"], "pv.cusum.threshold": [0.3, 0.6, 0.9]}],
+      "random": {"disturbance.gust.std": {"uniform": [0, 0.02]}}})");
+  ValidateSweep(spec);
+  ASSERT_EQ(CellCount(spec), 5);
+  // Every cell's params hold every sub-grid's keys, the base value (here the
+  // default) where its own sub-grid does not set one.
+  EXPECT_EQ(CellParams(spec, 0), json({{"pv.detector", "threshold"},
+                                       {"pv.sigma", 0.2},
+                                       {"pv.cusum.threshold", 0.5}}));
+  EXPECT_EQ(CellParams(spec, 3), json({{"pv.detector", "cusum"},
+                                       {"pv.sigma", 0.5},
+                                       {"pv.cusum.threshold", 0.6}}));
+  EXPECT_EQ(LocateCell(spec, 4).grid, 1u);
+  EXPECT_EQ(LocateCell(spec, 4).coordinates, (std::vector<size_t>{0, 2}));
+  const Scenario cusum = ScenarioFromJson(CellDocument(spec, 4), "cell");
+  EXPECT_EQ(cusum.pv.detector, DetectorKind::kCusum);
+  EXPECT_EQ(cusum.pv.cusum.threshold, 0.9);
+  // One seed, the same trials: trial k's draws are those of every cell.
+  for (uint64_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(MakeTrialDocument(spec, 0, k).draws, MakeTrialDocument(spec, 4, k).draws);
+  }
+  // Errors name the sub-grid.
+  const InputError e = ExpectSweepError(R"({"scenario": "paper.json", "seed": 1, "trials": 1,
+      "grid": [{"pv.sigma": [0.2]}, {"pv.cusum.thresold": [0.3]}]})");
+  EXPECT_EQ(e.json_path(), "grid[1][\"pv.cusum.thresold\"]");
+  EXPECT_EQ(ExpectSweepError(R"({"scenario": "paper.json", "seed": 1, "trials": 1, "grid": []})")
+                .json_path(),
+            "grid");
+  EXPECT_EQ(ExpectSweepError(R"({"scenario": "paper.json", "seed": 1, "trials": 1,
+      "grid": [{"horizon.nc": [3]}, {"horizon.nc": [6]}]})").json_path(),
+            "grid[1][\"horizon.nc\"][0]");
+}
+
+TEST(SweepCellsTest, TheHashIgnoresTrialsButNothingElse) {
+  const SweepSpec a = Parse(kSmallSweep);
+  SweepSpec more = a;
+  more.trials = 50;
+  EXPECT_EQ(SweepHash(a), SweepHash(more));
+  SweepSpec other = a;
+  other.seed += 1;
+  EXPECT_NE(SweepHash(a), SweepHash(other));
+  SweepSpec sigma = a;
+  sigma.grids[0].axes[0].values[0] = 0.31;
+  EXPECT_NE(SweepHash(a), SweepHash(sigma));
+}
+
 TEST(SweepDrawsTest, DeterministicPerSeedAndTrialAndTheSameInEveryCell) {
   const SweepSpec spec = Parse(kSmallSweep);
   std::set<std::string> distinct;
