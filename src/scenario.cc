@@ -47,6 +47,18 @@ const char* ToString(LowerReference r) {
   return "unknown";
 }
 
+const char* ToString(InputReference r) {
+  switch (r) {
+    case InputReference::kSteadyState:
+      return "steady_state";
+    case InputReference::kClipped:
+      return "clipped";
+    case InputReference::kZero:
+      return "zero";
+  }
+  return "unknown";
+}
+
 const char* ToString(ResidualComponents r) {
   switch (r) {
     case ResidualComponents::kXY:

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "usvdmpc/topology.h"
+#include "usvdmpc/vessel.h"
 
 namespace usvdmpc {
 
@@ -134,6 +135,8 @@ class ScenarioParser {
                                                               UpperKinematics::kFrozenHeading};
   static constexpr std::array<LowerReference, 2> kLowerReferences{LowerReference::kFirst,
                                                                   LowerReference::kPlan};
+  static constexpr std::array<InputReference, 3> kInputReferences{
+      InputReference::kSteadyState, InputReference::kClipped, InputReference::kZero};
   static constexpr std::array<ResidualComponents, 2> kResiduals{ResidualComponents::kXY,
                                                                 ResidualComponents::kY};
   static constexpr std::array<DetectorKind, 3> kDetectors{
@@ -296,7 +299,8 @@ class ScenarioParser {
 
   void ParseLower(const json& v, const HorizonConfig& horizon, LowerConfig* l) const {
     CheckKeys(v, "lower",
-              {"Q", "R", "input_min", "input_max", "substeps", "reference", "np", "nc"});
+              {"Q", "R", "input_min", "input_max", "substeps", "reference", "input_reference", "np",
+               "nc"});
     if (const json* x = Find(v, "Q")) l->Q = Weights<3>(*x, "lower.Q");
     if (const json* x = Find(v, "R")) l->R = Weights<2>(*x, "lower.R");
     if (const json* x = Find(v, "input_min")) l->input_min = Vector<2>(*x, "lower.input_min");
@@ -307,6 +311,9 @@ class ScenarioParser {
     }
     if (const json* x = Find(v, "reference")) {
       l->reference = Enum(*x, "lower.reference", kLowerReferences);
+    }
+    if (const json* x = Find(v, "input_reference"); x && !x->is_null()) {
+      l->input_reference = Enum(*x, "lower.input_reference", kInputReferences);
     }
     if (const json* x = Find(v, "np"); x && !x->is_null()) {
       l->np = Integer(*x, "lower.np", 1, kMaxHorizon);
@@ -937,6 +944,7 @@ const json& ScenarioDefaults() {
     // Derived values stay null so that they follow dt and the upper horizon.
     d["integrator_dt"] = nullptr;
     d["lower"]["np"] = nullptr;
+    d["lower"]["input_reference"] = nullptr;  // the vessel preset's
     d["lower"]["nc"] = nullptr;
     return d;
   }();
@@ -1010,6 +1018,10 @@ json ScenarioToJson(const Scenario& s) {
                   {"input_max", s.lower.input_max},
                   {"substeps", s.lower.substeps},
                   {"reference", ToString(s.lower.reference)},
+                  // Resolved: the preset's reading unless the scenario sets one.
+                  {"input_reference",
+                   ToString(s.lower.input_reference ? *s.lower.input_reference
+                                                    : MakeVesselModel(s.vessel).input_reference)},
                   {"np", s.lower_np()},
                   {"nc", s.lower_nc()}};
   doc["reference"] = {

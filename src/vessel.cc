@@ -32,6 +32,11 @@ VesselModel MakeVesselModel(const std::string& preset) {
     v.B << 1.0, 0.0, 0.0, 0.02, 0.0, 0.01;
     v.tau_min = Eigen::Vector2d::Constant(-1.0);
     v.tau_max = Eigen::Vector2d::Constant(1.0);
+    // Undamped: holding a turn would take tau_r ~ 1200 u r, far outside
+    // |tau_r| <= 1, and that pull dominates the cost; zero is the steady
+    // input on a straight path and tracks the command best (README, "The
+    // lower layer's tau_eq").
+    v.input_reference = InputReference::kZero;
   } else if (preset == "cybership2") {
     // CyberShip II (Skjetne, Smogeli, Fossen 2004), underactuated: surge
     // force and yaw moment only.

@@ -55,10 +55,24 @@ ControllerContext::ControllerContext(const Scenario& s, const VesselModel& contr
       model(&controller_model),
       upper(UpperOptionsOf(s)),
       lower(LowerOptionsFor(s, controller_model)),
-      path_step(s.reference.speed * s.dt * UnitVector(s.reference.heading)) {
+      path_step(s.reference.speed * s.dt * UnitVector(s.reference.heading)),
+      input_reference(s.lower.input_reference ? *s.lower.input_reference
+                                              : controller_model.input_reference) {
   for (const auto& o : s.offsets) {
     slot_world.push_back(Rotation2(s.reference.heading) * ToVector(o));
   }
+}
+
+Eigen::Vector2d ControllerContext::InputReferenceFor(const Eigen::Vector3d& nu_ref) const {
+  switch (input_reference) {
+    case InputReference::kZero:
+      return Eigen::Vector2d::Zero();
+    case InputReference::kClipped:
+      return EquilibriumInput(*model, nu_ref).cwiseMax(lower.input_min).cwiseMin(lower.input_max);
+    case InputReference::kSteadyState:
+      break;
+  }
+  return EquilibriumInput(*model, nu_ref);
 }
 
 Eigen::Vector2d ControllerContext::Reference(int step) const {
@@ -72,7 +86,7 @@ VesselController::VesselController(const ControllerContext& context,
     : c_(&context), index_(index) {
   reference_ = c_->Reference(0);
   upper_warm_.assign(c_->upper.nc, nu);
-  lower_warm_.assign(c_->lower.nc, EquilibriumInput(*c_->model, nu));
+  lower_warm_.assign(c_->lower.nc, c_->InputReferenceFor(nu));
   UpperRollout(c_->upper, pose, Eigen::Vector2d::Zero(), upper_warm_, &assumed_);
   outbox_.sent_step = -1;
   outbox_.pose = pose;
@@ -259,7 +273,7 @@ const LowerLayerSolution& VesselController::Control(int t,
     p.nu_ref[k] = upper_.inputs[std::min<int>(idx, upper_.inputs.size() - 1)];
   }
   p.nu_ref[0] = p.nu_ref[1];
-  p.tau_eq = EquilibriumInput(*c_->model, p.nu_ref[1]);
+  p.tau_eq = c_->InputReferenceFor(p.nu_ref[1]);
   p.warm_start = lower_warm_;
   if (observer) (*observer)(index_, t, p);
   solver->Solve(p, &lower_);

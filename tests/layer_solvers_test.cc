@@ -24,6 +24,17 @@ const RecordedProblems& PaperFaultProblems() {
   return recorded;
 }
 
+// The same trial with the steady-state tau_eq (lower.input_reference): the
+// rudder's tau_eq,r is ~10^2 outside |tau_r| <= 1 while the command turns,
+// so most lower problems pin it at a bound.
+const RecordedProblems& PaperFaultProblemsSteadyState() {
+  static const RecordedProblems recorded = RecordProblems(
+      LoadScenario(std::string(USVDMPC_SOURCE_DIR) + "/experiments/paper_faults.json",
+                   {"lower.input_reference=steady_state"}),
+      5);
+  return recorded;
+}
+
 // Ceres stops on a relative cost change of 1e-8 per step (SPEC §7); the
 // reference solver runs to a projected gradient of 1e-10. 1e-7 relative
 // leaves a factor 10 over the measured largest gap (8.9e-9).
@@ -48,26 +59,27 @@ TEST(LayerSolversTest, UpperReachesTheReferenceOptimumOnPaperProblems) {
   }
 }
 
-// The lower layer pins the rudder at its bound on most paper problems
-// (tau_eq,r is far outside |tau_r| <= 1 while the command turns): the case
+// On the paper's problems with either tau_eq reading; with the steady-state
+// one the lower layer pins the rudder at its bound on most of them: the case
 // the active set exists for.
 TEST(LayerSolversTest, LowerReachesTheReferenceOptimumOnPaperProblems) {
-  const RecordedProblems& r = PaperFaultProblems();
-  LowerLayerSolver ceres(r.model, r.lower_options);
-  LowerReferenceSolver reference(r.model, r.lower_options);
-  LowerLayerSolution a, b;
-  int at_bound = 0;
-  for (size_t i = 0; i < r.lower.size(); ++i) {
-    ceres.Solve(r.lower[i], &a);
-    reference.Solve(r.lower[i], &b);
-    ASSERT_EQ(a.status, SolveStatus::kConverged) << "instance " << i;
-    EXPECT_NEAR(a.cost, b.cost, CostTolerance(b.cost)) << "instance " << i;
-    for (const Eigen::Vector2d& tau : a.inputs) {
-      EXPECT_LE(tau.cwiseAbs().maxCoeff(), 1.0);
-      at_bound += tau.cwiseAbs().maxCoeff() == 1.0 ? 1 : 0;
+  for (const RecordedProblems* r : {&PaperFaultProblems(), &PaperFaultProblemsSteadyState()}) {
+    LowerLayerSolver ceres(r->model, r->lower_options);
+    LowerReferenceSolver reference(r->model, r->lower_options);
+    LowerLayerSolution a, b;
+    int at_bound = 0;
+    for (size_t i = 0; i < r->lower.size(); ++i) {
+      ceres.Solve(r->lower[i], &a);
+      reference.Solve(r->lower[i], &b);
+      ASSERT_EQ(a.status, SolveStatus::kConverged) << "instance " << i;
+      EXPECT_NEAR(a.cost, b.cost, CostTolerance(b.cost)) << "instance " << i;
+      for (const Eigen::Vector2d& tau : a.inputs) {
+        EXPECT_LE(tau.cwiseAbs().maxCoeff(), 1.0);
+        at_bound += tau.cwiseAbs().maxCoeff() == 1.0 ? 1 : 0;
+      }
     }
+    if (r == &PaperFaultProblemsSteadyState()) EXPECT_GT(at_bound, 100);
   }
-  EXPECT_GT(at_bound, 0);
 }
 
 // The functor's flattened dynamics (monomials of nu, zero terms dropped)

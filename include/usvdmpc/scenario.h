@@ -16,6 +16,8 @@ enum class PlantMode { kKinematic, kDynamic };
 enum class Algorithm { kDmpcPv, kDmpcNoPv, kDecentralized };
 enum class UpperKinematics { kNonlinear, kFrozenHeading };
 enum class LowerReference { kFirst, kPlan };
+// The input the lower layer's cost pulls tau toward (SPEC §10 tau_eq).
+enum class InputReference { kSteadyState, kClipped, kZero };
 enum class ResidualComponents { kXY, kY };
 enum class DetectorKind { kThreshold, kCusum, kWindow };
 enum class FaultType { kBias, kRamp, kNoise, kReplay, kDrop, kActuator, kCompromised };
@@ -24,6 +26,7 @@ const char* ToString(PlantMode p);
 const char* ToString(Algorithm a);
 const char* ToString(UpperKinematics k);
 const char* ToString(LowerReference r);
+const char* ToString(InputReference r);
 const char* ToString(ResidualComponents r);
 const char* ToString(DetectorKind d);
 const char* ToString(FaultType f);
@@ -64,6 +67,10 @@ struct LowerConfig {
   std::array<double, 2> input_max{1, 1};
   int substeps = 1;
   LowerReference reference = LowerReference::kFirst;
+  // tau_eq of the cost |tau - tau_eq|^2_Rd: the steady-state input that holds
+  // nu_ref, that input clipped to the bounds, or zero. Default (unset): the
+  // vessel preset's (VesselModel::input_reference).
+  std::optional<InputReference> input_reference;
   std::optional<int> np;  // default: the upper layer's
   std::optional<int> nc;
 };

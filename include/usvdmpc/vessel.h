@@ -14,6 +14,8 @@
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
 
+#include "usvdmpc/scenario.h"
+
 namespace usvdmpc {
 
 // Constant parameters of one vessel. Hydrodynamic coefficients use the SNAME
@@ -45,6 +47,9 @@ struct VesselModel {
   // Hard input bounds of the actuators.
   Eigen::Vector2d tau_min = Eigen::Vector2d::Constant(-1.0);
   Eigen::Vector2d tau_max = Eigen::Vector2d::Constant(1.0);
+  // The lower layer's tau_eq reading unless the scenario sets one (SPEC §10,
+  // scenario lower.input_reference).
+  InputReference input_reference = InputReference::kSteadyState;
   // Longest RK4 step the lower-layer prediction may take (0: one step per
   // lower period). Strong nonlinear damping makes a 2 s RK4 step unstable.
   double max_prediction_step_s = 0.0;

@@ -45,10 +45,13 @@ struct ControllerContext {
   LowerLayerOptions lower;
   Eigen::Vector2d path_step = Eigen::Vector2d::Zero();  // reference displacement per step
   std::vector<Eigen::Vector2d> slot_world;              // R(theta) o_i
+  InputReference input_reference = InputReference::kSteadyState;  // the lower cost's tau_eq
 
   ControllerContext(const Scenario& s, const VesselModel& controller_model);
   // The reference position at a step, as the leader knows it (SPEC D15).
   Eigen::Vector2d Reference(int step) const;
+  // tau_eq for a velocity reference under the reading in force (SPEC §10).
+  Eigen::Vector2d InputReferenceFor(const Eigen::Vector3d& nu_ref) const;
 };
 
 // What receiver i knows about one sender j (SPEC §8.2).
