@@ -50,7 +50,7 @@ def _outcome(run):
         parts.append("recovery " + "/".join(io.fmt(r) for r in rec) + " steps")
     peaks = [f.get("peak_formation_error") for f in m.get("faults") or []]
     if peaks:
-        parts.append("peak E in fault windows " + "/".join(io.fmt(p, 2) for p in peaks) + " L")
+        parts.append("peak E in fault windows " + "/".join(io.fmt(p, 2) for p in peaks) + f" {io.unit()}")
     return ", ".join(parts)
 
 
@@ -104,9 +104,9 @@ def plot_compare(runs, out_dir, name=None, marker_every=14):
         algo = run["scenario"].get("algorithm")
         ax.set_title(f"{io.algorithm_label(algo)}: {_outcome(run)}", fontsize=10,
                      color=ALGORITHM_STYLE.get(algo, {}).get("color", "black"))
-        ax.set_ylabel("y (L)")
+        ax.set_ylabel(f"y ({io.unit()})")
         if row == n - 1:
-            ax.set_xlabel("x (L)")
+            ax.set_xlabel(f"x ({io.unit()})")
         else:
             ax.tick_params(labelbottom=False)
     handles, labels = first.get_legend_handles_labels()
@@ -129,12 +129,12 @@ def plot_compare(runs, out_dir, name=None, marker_every=14):
         ax.plot(np.arange(len(fe)), fe, linewidth=1.6, markersize=3, label=io.algorithm_label(algo), **style)
     tol = io.num(io.dig(runs[0], "scenario", "success", "tolerance"))
     if math.isfinite(tol):
-        ax.axhline(tol, color="0.4", linestyle=":", linewidth=1.0, label=f"tolerance {io.fmt(tol)} L")
+        ax.axhline(tol, color="0.4", linestyle=":", linewidth=1.0, label=f"tolerance {io.fmt(tol)} {io.unit()}")
     pv = [r for r in runs if r["scenario"].get("algorithm") == "dmpc_pv"]
     if pv:
         io.mark_events(ax, pv[0], annotate=True)
     ax.set_xlabel("step t")
-    ax.set_ylabel("formation error E (L)")
+    ax.set_ylabel(f"formation error E ({io.unit()})")
     ax.set_title("Formation error E(t) = maxᵢ ‖pᵢ − pᵢ*‖")
     ax.set_xlim(-0.5, io.steps_of(runs[0]) - 0.5)
     top = max((np.nanmax([io.num(x) for x in r["formation_error"]]) for r in runs), default=1.0)

@@ -41,8 +41,8 @@ RESAMPLES = 10000
 SEED = 20230113
 BINARY = ("success", "detection", "false_alarm")
 CONTINUOUS = (
-    ("peak_formation_error", "peak formation error (L)", "trial"),
-    ("rms_formation_error", "RMS formation error (L)", "trial"),
+    ("peak_formation_error", f"peak formation error ({io.unit()})", "trial"),
+    ("rms_formation_error", f"RMS formation error ({io.unit()})", "trial"),
     ("detection_delay", "detection delay (steps)", "fault"),
     ("recovery_steps", "recovery steps", "fault"),
 )

@@ -120,8 +120,8 @@ def plot_trajectory(run, out_dir, tag, marker_every=14):
     if any(e["type"] == "link_declared_failed" for e in run.get("events") or []):
         ax.scatter([], [], marker="x", color=io.FAULT_COLOR, s=60, linewidth=2,
                    label="link declared failed (at receiver)")
-    ax.set_xlabel("x (L)")
-    ax.set_ylabel("y (L)")
+    ax.set_xlabel(f"x ({io.unit()})")
+    ax.set_ylabel(f"y ({io.unit()})")
     ax.set_title(f"Trajectories in the plane (markers every {marker_every} steps, formation outline "
                  f"at those instants; axes not to scale)")
 
@@ -141,7 +141,7 @@ def plot_trajectory(run, out_dir, tag, marker_every=14):
     ax2.scatter([], [], facecolor="white", edgecolor="0.3", s=30, label="t = 0")
     ax2.scatter([], [], color="0.3", s=25, label=f"t = {steps - 1}")
     ax2.set_aspect("equal", adjustable="datalim")
-    ax2.set_xlabel("along-track position relative to the reference point (L)")
+    ax2.set_xlabel(f"along-track position relative to the reference point ({io.unit()})")
     ax2.set_ylabel("cross-track (L, left +)")
     ax2.set_title("Path frame: convergence onto the slots")
 
@@ -181,7 +181,7 @@ def _facts(run):
     else:
         out.append("The formation never converges")
     if fe and math.isfinite(fe[-1]):
-        out[-1] += f" and ends with E = {io.fmt(fe[-1])} L"
+        out[-1] += f" and ends with E = {io.fmt(fe[-1])} {io.unit()}"
     out[-1] += "."
     faults = io.fault_windows(run)
     mf = m.get("faults") or []
@@ -224,11 +224,11 @@ def _metrics_text(run):
     lines = [f"algorithm       {sc.get('algorithm')}",
              f"plant           {sc.get('plant', 'kinematic')}",
              f"steps           {io.steps_of(run)} × {io.fmt(run['dt'])} s",
-             f"σ               {io.fmt(io.dig(sc, 'pv', 'sigma'))} L", "",
+             f"σ               {io.fmt(io.dig(sc, 'pv', 'sigma'))} {io.unit()}", "",
              f"converged step  {io.fmt(m.get('converged_step'))}",
-             f"final E         {io.fmt(m.get('final_formation_error'))} L",
-             f"peak E after it {io.fmt(m.get('peak_formation_error'))} L",
-             f"RMS E           {io.fmt(m.get('rms_formation_error'))} L",
+             f"final E         {io.fmt(m.get('final_formation_error'))} {io.unit()}",
+             f"peak E after it {io.fmt(m.get('peak_formation_error'))} {io.unit()}",
+             f"RMS E           {io.fmt(m.get('rms_formation_error'))} {io.unit()}",
              f"excursions      {len(m.get('excursions') or [])}, longest {io.fmt(m.get('longest_excursion'))}"
              + (" (open)" if m.get("unrecovered") else ""),
              f"false alarms    {io.fmt(m.get('false_alarms'))}",
@@ -239,7 +239,7 @@ def _metrics_text(run):
         lines.append(f"  delay {io.fmt(f.get('detection_delay'))}, onset {io.fmt(f.get('onset'))}, "
                      f"recovery {io.fmt(f.get('recovery_steps'))},")
         lines.append(f"  out of band {io.fmt(f.get('out_of_band_steps'))} steps, peak E "
-                     f"{io.fmt(f.get('peak_formation_error'), 2)} L")
+                     f"{io.fmt(f.get('peak_formation_error'), 2)} {io.unit()}")
     events = io.event_summary(run, short=True)
     if events:
         lines.append("")
@@ -270,7 +270,7 @@ def plot_formation_error(run, out_dir, tag):
         ax.semilogy(t, np.maximum(se, floor), color="#1f77b4", linewidth=1.2, linestyle="--",
                     label="shape error S(t) (relative to the leader)")
     if math.isfinite(tol):
-        ax.axhline(tol, color="0.4", linestyle="-.", linewidth=1.0, label=f"tolerance {io.fmt(tol)} L")
+        ax.axhline(tol, color="0.4", linestyle="-.", linewidth=1.0, label=f"tolerance {io.fmt(tol)} {io.unit()}")
     conv = io.dig(run, "metrics", "converged_step")
     if io.finite(conv):
         ax.axvline(conv, color="0.55", linewidth=1.0, label=f"converged (step {conv})")
@@ -292,8 +292,8 @@ def plot_formation_error(run, out_dir, tag):
     offsets = np.array(run["scenario"]["formation"]["offsets"], dtype=float)
     theta = float(run["scenario"]["reference"]["heading"])
     heading_error = np.angle(np.exp(1j * (poses[:, :, 2] - theta)))
-    panels = [(along - offsets[None, :, 0], "along-track slot error (L)"),
-              (cross - offsets[None, :, 1], "cross-track slot error (L)"),
+    panels = [(along - offsets[None, :, 0], f"along-track slot error ({io.unit()})"),
+              (cross - offsets[None, :, 1], f"cross-track slot error ({io.unit()})"),
               (heading_error, "heading error ψ − θ (rad)")]
     for c, (values, label) in enumerate(panels):
         a = fig.add_subplot(gs[1, c])
@@ -379,7 +379,7 @@ def _bounds(run, layer, width):
 def plot_upper_input(run, out_dir, tag):
     speed = io.num(io.dig(run, "scenario", "reference", "speed"))
     fig, _ = _per_vessel_panels(
-        run, "upper_input", 3, ["surge u", "sway v", "yaw rate r"], ["L/s", "L/s", "rad/s"],
+        run, "upper_input", 3, ["surge u", "sway v", "yaw rate r"], [f"{io.unit()}/s", f"{io.unit()}/s", "rad/s"],
         _bounds(run, "upper", 3), f"Upper-layer inputs u*(0|t) per vessel — {_title_tag(run)}",
         desired=[speed, 0.0, 0.0])
     path = io.save(fig, out_dir, f"upper_input_{tag}.png")
@@ -407,7 +407,7 @@ def plot_lower_output(run, out_dir, tag):
     speed = io.num(io.dig(run, "scenario", "reference", "speed"))
     what = "the lower layer's velocity state" if key == "lower_output" else "vessel velocity"
     fig, _ = _per_vessel_panels(
-        run, key, 3, ["surge u", "sway v", "yaw rate r"], ["L/s", "L/s", "rad/s"], None,
+        run, key, 3, ["surge u", "sway v", "yaw rate r"], [f"{io.unit()}/s", f"{io.unit()}/s", "rad/s"], None,
         f"Lower-layer output: {what} per vessel — {_title_tag(run)}",
         desired=[speed, 0.0, 0.0], overlay=None if same else command)
     path = io.save(fig, out_dir, f"lower_output_{tag}.png")
@@ -464,7 +464,7 @@ def plot_residuals(run, out_dir, tag):
             a.plot(np.arange(steps), series[sender], color=colors[k], marker="o", markersize=2.5,
                    linewidth=1.1, label=f"from USV {sender}")
         if math.isfinite(sigma):
-            a.axhline(sigma, color="black", linestyle="--", linewidth=0.9, label=f"σ = {io.fmt(sigma)} L")
+            a.axhline(sigma, color="black", linestyle="--", linewidth=0.9, label=f"σ = {io.fmt(sigma)} {io.unit()}")
         for e in run.get("events") or []:
             if e["type"] == "link_declared_failed" and e.get("receiver") == v["id"]:
                 a.axvline(e["step"], **io.EVENT_STYLES["link_declared_failed"])
@@ -474,7 +474,7 @@ def plot_residuals(run, out_dir, tag):
             if e["type"] == "backup_activated" and e.get("receiver") == v["id"]:
                 a.axvline(e["step"], **io.EVENT_STYLES["backup_activated"])
         a.set_title(f"at receiver USV {v['id']}", fontsize=9)
-        a.set_ylabel("residual r (L)")
+        a.set_ylabel(f"residual r ({io.unit()})")
         a.legend(loc="upper right", fontsize=7)
         a.set_xlim(-0.5, steps - 0.5)
     for a in axes[-1]:

@@ -1004,7 +1004,7 @@ def plot_recovery(grid, out_dir, name, by_cell):
 
 def plot_formation(grid, out_dir, name, by_cell):
     return _distribution_figure(
-        grid, out_dir, f"formation_error_{name}", "Formation error per cell", "formation error (L)",
+        grid, out_dir, f"formation_error_{name}", "Formation error per cell", f"formation error ({io.unit()})",
         [("Peak formation error after convergence", lambda c: io.dig(c, "formation_error", "peak"), "peak", None),
          ("RMS formation error after the settling window", lambda c: io.dig(c, "formation_error", "rms"), "rms", None)],
         by_cell,

@@ -139,7 +139,7 @@ def run_section(report, run, figures):
     report.add("Faults: " + ("; ".join(io.fault_label(f, i) for i, f in enumerate(faults)) if faults else "none") + ".")
     report.add("")
     ex = m.get("excursions") or []
-    report.table(["converged step", "final E (L)", "peak E after convergence (L)", "RMS E (L)",
+    report.table(["converged step", f"final E ({io.unit()})", f"peak E after convergence ({io.unit()})", f"RMS E ({io.unit()})",
                   "excursions (longest, steps)", "false alarms", "isolated vessels", "success"],
                  [[io.fmt(m.get("converged_step")), io.fmt(m.get("final_formation_error")),
                    io.fmt(m.get("peak_formation_error")), io.fmt(m.get("rms_formation_error")),
@@ -158,7 +158,7 @@ def run_section(report, run, figures):
                          io.fmt(f.get("onset")), io.fmt(f.get("recovery_steps")),
                          io.fmt(f.get("out_of_band_steps")), io.fmt(f.get("peak_formation_error"))])
         report.table(["fault", "what", "detected", "delay (steps)", "late", "onset (step)",
-                      "recovery (steps)", "out of band (steps)", "peak E in window (L)"], rows)
+                      "recovery (steps)", "out of band (steps)", f"peak E in window ({io.unit()})"], rows)
     events = io.event_summary(run)
     if events:
         report.add("Post-verification events: " + "; ".join(events) + ".")
@@ -201,7 +201,7 @@ def _compare_highlights(runs):
                f"{'success' if m.get('success') else 'failure'}"
         if peaks:
             text += ", largest formation error in the fault windows " + \
-                    " and ".join(f"{io.fmt(p)} L" for p in peaks)
+                    " and ".join(f"{io.fmt(p)} {io.unit()}" for p in peaks)
         dets = [f.get("detected") for f in m.get("faults") or []]
         if any(d is not None for d in dets):
             text += f", {sum(1 for d in dets if d)}/{len(dets)} faults detected"
@@ -220,9 +220,9 @@ def compare_section(report, runs, fig):
                + ", run once per algorithm. Data: "
                + ", ".join(f"[{os.path.basename(r['_path'])}]({report.rel(r['_path'])})" for r in runs) + ".")
     report.add("")
-    header = ["algorithm", "success", "converged step", "final E (L)", "false alarms", "isolated"]
+    header = ["algorithm", "success", "converged step", f"final E ({io.unit()})", "false alarms", "isolated"]
     for i, _ in enumerate(faults):
-        header += [f"fault {i}: detected (delay)", f"fault {i}: recovery (steps)", f"fault {i}: max E in window (L)"]
+        header += [f"fault {i}: detected (delay)", f"fault {i}: recovery (steps)", f"fault {i}: max E in window ({io.unit()})"]
     rows = []
     for r in runs:
         m = r.get("metrics") or {}
@@ -326,7 +326,7 @@ def sweep_section(report, summary, figures, trials_path=None, trials=None, paire
             f"{io.fmt(io.dig(c, 'formation_error', 'peak', 'p50'))} / {io.fmt(io.dig(c, 'formation_error', 'peak', 'p95'))}",
             io.fmt(c.get("diverged"))])
     report.table(key_header + ["trials", "success", "isolated", "excursion", "unrecovered",
-                               "longest excursion p50/p95/max (steps)", "peak E p50/p95 (L)", "diverged"], rows)
+                               "longest excursion p50/p95/max (steps)", f"peak E p50/p95 ({io.unit()})", "diverged"], rows)
 
     fault_cells = [c for c in grid.cells if (c.get("faults_per_trial") or 0) > 0 or
                    io.finite(io.dig(c, "detection", "false_alarm_rate"))]

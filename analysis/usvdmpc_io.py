@@ -144,10 +144,27 @@ def load_plain_json(path):
     return _parse(_read_text(path), path)
 
 
+# The unit of lengths in the labels: "L" (the paper's abstract unit) or the
+# document's own (`length_unit` of a run, of a summary's cells: "m" for
+# CyberShip II). Set when a document is loaded, so the figures and tables
+# drawn from it say its unit.
+_UNIT = ["L"]
+
+
+def set_unit(unit):
+    _UNIT[0] = unit if isinstance(unit, str) and unit else "L"
+
+
+def unit():
+    """The length unit of the document being drawn ("L", "m")."""
+    return _UNIT[0]
+
+
 def load_run(path):
     doc = load_json(path, RUN_SCHEMA)
     _validate_run(doc, path)
     doc["_path"] = path
+    set_unit(doc.get("length_unit"))
     return doc
 
 
@@ -155,6 +172,8 @@ def load_summary(path):
     doc = load_json(path, SUMMARY_SCHEMA)
     _validate_summary(doc, path)
     doc["_path"] = path
+    units = {c.get("length_unit") for c in doc.get("cells", []) if isinstance(c, dict)}
+    set_unit(units.pop() if len(units) == 1 else "L")
     return doc
 
 
@@ -643,16 +662,16 @@ def value_label(key, value):
 
 def key_label(key):
     names = {
-        "pv.sigma": "detection threshold σ (L)",
+        "pv.sigma": f"detection threshold σ ({unit()})",
         "horizon.np": "prediction horizon N_p (steps)",
         "horizon.nc": "control horizon N_c (steps)",
         "algorithm": "algorithm",
-        "disturbance.current.speed": "current speed (L/s)",
-        "disturbance.gust.std": "gust std (L/s)",
+        "disturbance.current.speed": f"current speed ({unit()}/s)",
+        "disturbance.gust.std": f"gust std ({unit()}/s)",
         "pv.detector": "detector",
-        "pv.cusum.threshold": "CUSUM threshold h (L)",
-        "pv.cusum.drift": "CUSUM drift ν (L)",
-        "pv.window.threshold": "window-sum threshold (L)",
+        "pv.cusum.threshold": f"CUSUM threshold h ({unit()})",
+        "pv.cusum.drift": f"CUSUM drift ν ({unit()})",
+        "pv.window.threshold": f"window-sum threshold ({unit()}²)",
         "pv.window.length": "window length (steps)",
         "faults": "faults",
     }

@@ -78,6 +78,9 @@ int Run(const std::vector<std::string>& args) {
     CheckOutputFiles({out}, {input});
     scenario = LoadScenario(scenario_file, sets);
   }
+  for (const std::string& w : ScenarioWarnings(scenario)) {
+    std::fprintf(stderr, "usvdmpc: warning: %s: %s\n", input.c_str(), w.c_str());
+  }
   TrialWorkspace workspace;
   const TrialResult result = RunTrial(scenario, options, &workspace);
   if (!out.empty()) {

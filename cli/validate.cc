@@ -31,6 +31,9 @@ int Validate(const std::vector<std::string>& args) {
     return 0;
   }
   const Scenario s = LoadScenario(args[0]);
+  for (const std::string& w : ScenarioWarnings(s)) {
+    std::fprintf(stderr, "usvdmpc: warning: %s: %s\n", args[0].c_str(), w.c_str());
+  }
   std::printf("%s: valid scenario '%s' (%d vessels, %d steps, %zu faults)\n", args[0].c_str(),
               s.name.c_str(), s.num_vessels(), s.steps, s.faults.size());
   return 0;

@@ -81,6 +81,12 @@ BoxedProblem::BoxedProblem(ceres::CostFunction* cost,
   problem_ = std::make_unique<ceres::Problem>(po);
   problem_->AddResidualBlock(cost, nullptr, x_.data());
   for (int i = 0; i < n_; ++i) {
+    // Ceres 2.1 refuses lower == upper: such a coordinate is held constant
+    // (always in the mask) instead of bounded.
+    if (lo_[i] == hi_[i]) {
+      fixed_ |= uint64_t{1} << i;
+      continue;
+    }
     problem_->SetParameterLowerBound(x_.data(), i, lo_[i]);
     problem_->SetParameterUpperBound(x_.data(), i, hi_[i]);
   }
@@ -102,7 +108,7 @@ bool BoxedProblem::Linearize() {
 }
 
 uint64_t BoxedProblem::ActiveMask() const {
-  uint64_t mask = 0;
+  uint64_t mask = fixed_;
   for (int i = 0; i < n_; ++i) {
     if ((x_[i] <= lo_[i] && g_[i] > 0.0) || (x_[i] >= hi_[i] && g_[i] < 0.0)) {
       mask |= uint64_t{1} << i;
@@ -131,6 +137,7 @@ void BoxedProblem::HoldConstant(uint64_t mask) {
 
 bool BoxedProblem::AnyAtBound() const {
   for (int i = 0; i < n_; ++i) {
+    if (fixed_ >> i & 1) continue;
     if (x_[i] <= lo_[i] || x_[i] >= hi_[i]) return true;
   }
   return false;
@@ -143,12 +150,17 @@ void BoxedProblem::Solve(const ceres::Solver::Options& options, Result* result) 
   const uint64_t all = n_ == 64 ? ~uint64_t{0} : (uint64_t{1} << n_) - 1;
   // A(x) holds only coordinates at a bound: in the interior (the usual
   // upper-layer case) it is empty without evaluating the gradient.
-  uint64_t mask = 0;
+  uint64_t mask = fixed_;
   // Not finite at the warm start: no active set, Ceres reports the failure.
   if (AnyAtBound() && Linearize()) mask = ActiveMask();
   for (int pass = 0; pass < kMaxActiveSetPasses; ++pass) {
     if (mask == all) {
-      // Every coordinate pinned outward: x is a KKT point already.
+      // Every coordinate pinned outward or fixed: x is a KKT point already
+      // (its residuals are evaluated here when nothing else did).
+      if (mask == fixed_ && !Linearize()) {
+        result->termination = ceres::FAILURE;
+        break;
+      }
       double cost = 0.0;
       for (double r : r_) cost += r * r;
       result->cost = cost;
@@ -161,7 +173,7 @@ void BoxedProblem::Solve(const ceres::Solver::Options& options, Result* result) 
     result->termination = summary_.termination_type;
     result->cost = 2.0 * summary_.final_cost;
     if (summary_.termination_type == ceres::FAILURE) break;
-    if (mask == 0 && !AnyAtBound()) break;  // A(x) is empty, as held
+    if (mask == fixed_ && !AnyAtBound()) break;  // A(x) is empty, as held
     if (!Linearize()) {
       result->termination = ceres::FAILURE;
       break;

@@ -107,7 +107,8 @@ class BoxedProblem {
   ceres::CostFunction* cost_ = nullptr;   // owned by problem_
   std::unique_ptr<ceres::Problem> problem_;
   std::map<uint64_t, std::unique_ptr<ceres::Manifold>> manifolds_;
-  uint64_t held_ = 0;  // mask currently held constant in problem_
+  uint64_t held_ = 0;   // mask currently held constant in problem_
+  uint64_t fixed_ = 0;  // coordinates with lo == hi: always held
   ceres::Solver::Summary summary_;
 };
 

@@ -372,6 +372,20 @@ class UpperModel {
         }
       }
     }
+    // Rate residuals sqrt(W_D)(u(j) - u(j-1)), u(-1) = u_prev: gradient
+    // 2 W_D d_j on j and -2 W_D d_j on j - 1; blocks +2 W_D on both
+    // diagonals, -2 W_D between them (the upper triangle; mirrored below).
+    if (options_.has_rate_term()) {
+      for (int j = 0; j < nc_; ++j) {
+        const Vector3d d = x.segment<3>(3 * j) - (j == 0 ? problem_->u_prev : Vector3d(x.segment<3>(3 * (j - 1))));
+        g->segment<3>(3 * j) += 2.0 * options_.rate.cwiseProduct(d);
+        h->diagonal().segment<3>(3 * j) += 2.0 * options_.rate;
+        if (j == 0) continue;
+        g->segment<3>(3 * (j - 1)) -= 2.0 * options_.rate.cwiseProduct(d);
+        h->diagonal().segment<3>(3 * (j - 1)) += 2.0 * options_.rate;
+        for (int a = 0; a < 3; ++a) (*h)(3 * (j - 1) + a, 3 * j + a) -= 2.0 * options_.rate[a];
+      }
+    }
     MirrorUpper(h);
     return f;
   }
@@ -381,7 +395,8 @@ class UpperModel {
     const bool with_jac = jac != nullptr;
     Rollout(x, with_jac);
     const int nn = static_cast<int>(problem_->neighbours.size());
-    const int rows = 3 * (np_ + np_ * (1 + (problem_->use_assumed ? 1 : 0) + nn) + 1);
+    const int rows = 3 * (np_ + np_ * (1 + (problem_->use_assumed ? 1 : 0) + nn) + 1) +
+                     (options_.has_rate_term() ? 3 * nc_ : 0);
     r->resize(rows);
     if (with_jac) jac->setZero(rows, Size());
     int row = 0;
@@ -409,6 +424,18 @@ class UpperModel {
       }
     }
     state_block(np_, sqrt_t_, problem_->z_des[np_]);
+    if (options_.has_rate_term()) {
+      const Vector3d sqrt_d = options_.rate.cwiseSqrt();
+      for (int j = 0; j < nc_; ++j) {
+        const Vector3d prev = j == 0 ? problem_->u_prev : Vector3d(x.segment<3>(3 * (j - 1)));
+        r->segment<3>(row) = sqrt_d.cwiseProduct(x.segment<3>(3 * j) - prev);
+        if (with_jac) {
+          jac->block<3, 3>(row, 3 * j) = sqrt_d.asDiagonal();
+          if (j > 0) jac->block<3, 3>(row, 3 * (j - 1)) = -sqrt_d.asDiagonal().toDenseMatrix();
+        }
+        row += 3;
+      }
+    }
   }
 
   double TerminalResidual() const {
@@ -518,6 +545,12 @@ class UpperModel {
     for (int k = 0; k < np_; ++k) {
       const Vector3d e = x.segment<3>(3 * Block(k)) - problem_->v_des;
       f += e.dot(options_.R.cwiseProduct(e));
+    }
+    if (options_.has_rate_term()) {
+      for (int j = 0; j < nc_; ++j) {
+        const Vector3d d = x.segment<3>(3 * j) - (j == 0 ? problem_->u_prev : Vector3d(x.segment<3>(3 * (j - 1))));
+        f += d.dot(options_.rate.cwiseProduct(d));
+      }
     }
     for (int k = 1; k <= np_; ++k) {
       Vector3d& lam = lambda_[k];

@@ -163,6 +163,9 @@ json RunToJson(const Scenario& scenario, const TrialOptions& options, const Tria
   return {{"schema", "usvdmpc.run/2"},
           {"seed", options.seed},
           {"trial", options.trial_index},
+          // Of every length below (positions, errors, residuals).
+          {"length_unit", scenario.length_unit},
+          {"warnings", ScenarioWarnings(scenario)},
           {"scenario", ScenarioToJson(scenario)},
           {"dt", scenario.dt},
           {"steps", scenario.steps},
@@ -180,19 +183,20 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
   std::ostringstream out;
   char buf[256];
   const TrialMetrics& m = r.metrics;
+  const char* unit = s.length_unit.c_str();
   std::snprintf(buf, sizeof buf, "scenario %s: %s, %s plant, %d steps%s\n", s.name.c_str(),
                 ToString(s.algorithm), ToString(s.plant), r.steps_run,
                 m.diverged ? " (DIVERGED)" : "");
   out << buf;
   if (m.converged_step) {
     std::snprintf(buf, sizeof buf,
-                  "  converged at step %d; final formation error %.3g L, peak after "
-                  "convergence %.3g L, RMS %.3g L\n",
-                  *m.converged_step, m.final_formation_error, *m.peak_formation_error,
-                  m.rms_formation_error);
+                  "  converged at step %d; final formation error %.3g %s, peak after "
+                  "convergence %.3g %s, RMS %.3g %s\n",
+                  *m.converged_step, m.final_formation_error, unit, *m.peak_formation_error, unit,
+                  m.rms_formation_error, unit);
   } else {
-    std::snprintf(buf, sizeof buf, "  never converged; final formation error %.3g L\n",
-                  m.final_formation_error);
+    std::snprintf(buf, sizeof buf, "  never converged; final formation error %.3g %s\n",
+                  m.final_formation_error, unit);
   }
   out << buf;
   for (size_t i = 0; i < m.faults.size(); ++i) {
@@ -213,9 +217,9 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
                                      " steps after the start"
                                : std::string("not recovered"));
     }
-    std::snprintf(buf, sizeof buf, "  fault %zu (%s, steps %d-%d): detected %s; %s; peak %.3g L\n",
+    std::snprintf(buf, sizeof buf, "  fault %zu (%s, steps %d-%d): detected %s; %s; peak %.3g %s\n",
                   i, ToString(s.faults[i].type), s.faults[i].start, s.faults[i].end,
-                  detected.c_str(), band.c_str(), f.peak_formation_error);
+                  detected.c_str(), band.c_str(), f.peak_formation_error, unit);
     out << buf;
   }
   if (!m.excursions.empty()) {

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdint>
@@ -23,6 +24,7 @@
 #include <utility>
 #include <vector>
 
+#include "usvdmpc/formation.h"
 #include "usvdmpc/topology.h"
 #include "usvdmpc/vessel.h"
 
@@ -87,13 +89,14 @@ class ScenarioParser {
   explicit ScenarioParser(const std::string& source) : source_(source) {}
 
   Scenario Parse(const json& doc) {
+    generated_formation_ = false;
     if (!doc.is_object()) {
       Fail("", "a scenario must be a JSON object, got " + Describe(doc));
     }
     CheckKeys(doc, "",
-              {"name", "steps", "dt", "plant", "vessel", "integrator_dt", "algorithm", "horizon",
-               "upper", "lower", "reference", "formation", "initial", "topology", "pv",
-               "disturbance", "faults", "success"});
+              {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
+               "algorithm", "horizon", "upper", "lower", "reference", "formation", "initial",
+               "topology", "pv", "disturbance", "faults", "controller", "success"});
     Scenario s;
     if (const json* v = Find(doc, "name")) s.name = String(*v, "name");
     if (const json* v = Find(doc, "steps")) s.steps = Integer(*v, "steps", 1, kMaxSteps);
@@ -103,9 +106,32 @@ class ScenarioParser {
       s.vessel = String(*v, "vessel");
       // Checked here rather than through vessel.h so that loading a scenario
       // does not construct vessel models.
-      if (s.vessel != "paper" && s.vessel != "cybership2") {
+      if (!IsKnownVesselPreset(s.vessel)) {
         Fail("vessel", "unknown vessel preset \"" + s.vessel + "\" (expected \"paper\" or " +
                            "\"cybership2\")");
+      }
+    }
+    // The preset owns its physics: bounds and length unit, unless the file
+    // sets them below.
+    {
+      const VesselModel preset = MakeVesselModel(s.vessel);
+      for (int i = 0; i < 3; ++i) {
+        s.upper.input_min[i] = preset.velocity_min[i];
+        s.upper.input_max[i] = preset.velocity_max[i];
+      }
+      for (int i = 0; i < 2; ++i) {
+        s.lower.input_min[i] = preset.tau_min[i];
+        s.lower.input_max[i] = preset.tau_max[i];
+      }
+      s.length_unit = preset.length_unit;
+    }
+    if (const json* v = FindSet(doc, "length_unit")) {
+      s.length_unit = String(*v, "length_unit");
+      if (s.length_unit.empty() || s.length_unit.size() > 16 ||
+          !std::all_of(s.length_unit.begin(), s.length_unit.end(),
+                       [](char c) { return std::isalpha(static_cast<unsigned char>(c)); })) {
+        Fail("length_unit", "expected a short name of letters (\"m\", \"L\"), got " +
+                                Describe(*v));
       }
     }
     if (const json* v = Find(doc, "algorithm")) {
@@ -123,6 +149,7 @@ class ScenarioParser {
     if (const json* v = Find(doc, "pv")) ParsePv(*v, &s.pv);
     if (const json* v = Find(doc, "disturbance")) ParseDisturbance(*v, &s.disturbance);
     if (const json* v = Find(doc, "faults")) ParseFaults(*v, &s);
+    if (const json* v = Find(doc, "controller")) ParseController(*v, &s.controller);
     if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
     return s;
   }
@@ -262,10 +289,11 @@ class ScenarioParser {
                    const std::array<double, K>& hi,
                    const std::string& section) const {
     for (std::size_t i = 0; i < K; ++i) {
-      if (!(lo[i] < hi[i])) {
+      // Equal bounds hold the component fixed (an unactuated sway).
+      if (!(lo[i] <= hi[i])) {
         Fail(Element(section + ".input_min", i),
-             "must be below " + Element(section + ".input_max", i) + " = " + FormatNumber(hi[i]) +
-                 ", got " + FormatNumber(lo[i]));
+             "must not exceed " + Element(section + ".input_max", i) + " = " +
+                 FormatNumber(hi[i]) + ", got " + FormatNumber(lo[i]));
       }
     }
   }
@@ -283,12 +311,14 @@ class ScenarioParser {
   }
 
   void ParseUpper(const json& v, UpperConfig* u) const {
-    CheckKeys(v, "upper", {"Q", "R", "F", "G", "terminal", "input_min", "input_max", "kinematics"});
+    CheckKeys(v, "upper",
+              {"Q", "R", "F", "G", "terminal", "rate", "input_min", "input_max", "kinematics"});
     if (const json* x = Find(v, "Q")) u->Q = Weights<3>(*x, "upper.Q");
     if (const json* x = Find(v, "R")) u->R = Weights<3>(*x, "upper.R");
     if (const json* x = Find(v, "F")) u->F = Weights<3>(*x, "upper.F");
     if (const json* x = Find(v, "G")) u->G = Weights<3>(*x, "upper.G");
     if (const json* x = Find(v, "terminal")) u->terminal = Weights<3>(*x, "upper.terminal");
+    if (const json* x = Find(v, "rate")) u->rate = Weights<3>(*x, "upper.rate");
     if (const json* x = Find(v, "input_min")) u->input_min = Vector<3>(*x, "upper.input_min");
     if (const json* x = Find(v, "input_max")) u->input_max = Vector<3>(*x, "upper.input_max");
     CheckBounds(u->input_min, u->input_max, "upper");
@@ -312,7 +342,7 @@ class ScenarioParser {
     if (const json* x = Find(v, "reference")) {
       l->reference = Enum(*x, "lower.reference", kLowerReferences);
     }
-    if (const json* x = Find(v, "input_reference"); x && !x->is_null()) {
+    if (const json* x = FindSet(v, "input_reference")) {
       l->input_reference = Enum(*x, "lower.input_reference", kInputReferences);
     }
     if (const json* x = Find(v, "np"); x && !x->is_null()) {
@@ -360,9 +390,40 @@ class ScenarioParser {
     if (const json* x = Find(v, "speed")) r->speed = NonNegative(*x, "reference.speed");
   }
 
-  void ParseFormation(const json& v, Scenario* s) const {
-    CheckKeys(v, "formation", {"offsets"});
+  // A present key whose value is set: not null, nor an object of unset
+  // values (the defaults document writes nulls for the generators' keys).
+  static bool IsUnset(const json& v) {
+    if (v.is_null()) return true;
+    if (!v.is_object() || v.empty()) return false;
+    return std::all_of(v.begin(), v.end(), [](const json& x) { return IsUnset(x); });
+  }
+  static const json* FindSet(const json& object, const char* key) {
+    const json* x = Find(object, key);
+    return x && !IsUnset(*x) ? x : nullptr;
+  }
+
+  void ParseFormation(const json& v, Scenario* s) {
+    CheckKeys(v, "formation", {"offsets", "shape", "n", "spacing"});
+    const json* shape = FindSet(v, "shape");
+    const json* n = FindSet(v, "n");
+    const json* spacing = FindSet(v, "spacing");
     const json* offsets = Find(v, "offsets");
+    if (shape) {
+      if (offsets) Fail("formation.offsets", "give either formation.offsets or formation.shape");
+      const std::string name = String(*shape, "formation.shape");
+      if (!IsFormationShape(name)) {
+        Fail("formation.shape", "unknown shape \"" + name + "\" (expected one of " +
+                                    FormationShapes() + ")");
+      }
+      const int count = n ? Integer(*n, "formation.n", 1, kMaxVessels) : 6;
+      const double s_m = spacing ? Positive(*spacing, "formation.spacing") : 1.0;
+      s->offsets = FormationOffsets(name, count, s_m);
+      generated_formation_ = true;
+      return;
+    }
+    if (n || spacing) {
+      Fail(n ? "formation.n" : "formation.spacing", "needs formation.shape (the shape to generate)");
+    }
     if (!offsets) return;
     const std::string path = "formation.offsets";
     List(*offsets, path);
@@ -381,10 +442,35 @@ class ScenarioParser {
     const std::size_t n = s->offsets.size();
     const json* poses = nullptr;
     const json* velocities = nullptr;
+    const json* near = nullptr;
     if (v) {
-      CheckKeys(*v, "initial", {"poses", "velocities"});
+      CheckKeys(*v, "initial", {"poses", "velocities", "near_slots"});
       poses = Find(*v, "poses");
       velocities = Find(*v, "velocities");
+      near = FindSet(*v, "near_slots");
+    }
+    if (near || (!poses && generated_formation_)) {
+      // Generated: each vessel near its slot at t = 0 (exactly at it by
+      // default for a generated formation).
+      if (poses) Fail("initial.poses", "give either initial.poses or initial.near_slots");
+      double spread = 0.0, heading = 0.0;
+      uint64_t seed = 0;
+      if (near) {
+        CheckKeys(*near, "initial.near_slots", {"spread", "heading", "seed"});
+        if (const json* x = FindSet(*near, "spread")) {
+          spread = NonNegative(*x, "initial.near_slots.spread");
+        }
+        if (const json* x = FindSet(*near, "heading")) {
+          heading = NonNegative(*x, "initial.near_slots.heading");
+        }
+        if (const json* x = FindSet(*near, "seed")) {
+          if (!x->is_number_unsigned() && !(x->is_number_integer() && x->get<int64_t>() >= 0)) {
+            Fail("initial.near_slots.seed", "expected a non-negative integer, got " + Describe(*x));
+          }
+          seed = x->get<uint64_t>();
+        }
+      }
+      s->initial_poses = PosesNearSlots(s->offsets, s->reference, spread, heading, seed);
     }
     if (poses) {
       const std::string path = "initial.poses";
@@ -442,12 +528,33 @@ class ScenarioParser {
     const int n = s->num_vessels();
     const json* edges = nullptr;
     const json* backups = nullptr;
+    const json* generate = nullptr;
     if (v) {
-      CheckKeys(*v, "topology", {"edges", "backups"});
+      CheckKeys(*v, "topology", {"edges", "backups", "generate"});
       edges = Find(*v, "edges");
       backups = Find(*v, "backups");
+      generate = FindSet(*v, "generate");
     }
     TopologyConfig& t = s->topology;
+    if (generate || (!edges && !backups && generated_formation_)) {
+      // Generated: nearest slots ahead (a generated formation without a
+      // topology gets 2 senders and 1 backup each).
+      if (edges || backups) {
+        Fail(edges ? "topology.edges" : "topology.backups",
+             "give either topology.edges/backups or topology.generate");
+      }
+      int senders = 2, spare = 1;
+      if (generate) {
+        CheckKeys(*generate, "topology.generate", {"senders", "backups"});
+        if (const json* x = FindSet(*generate, "senders")) {
+          senders = Integer(*x, "topology.generate.senders", 1, kMaxVessels);
+        }
+        if (const json* x = FindSet(*generate, "backups")) {
+          spare = Integer(*x, "topology.generate.backups", 0, kMaxVessels);
+        }
+      }
+      t = NearestAheadTopology(s->offsets, senders, spare);
+    }
     if (edges) {
       const std::string path = "topology.edges";
       List(*edges, path);
@@ -661,6 +768,31 @@ class ScenarioParser {
     return link;
   }
 
+  void ParseController(const json& v, ControllerConfig* c) const {
+    CheckKeys(v, "controller", {"vessel", "mass", "inertia", "damping"});
+    if (const json* x = Find(v, "vessel"); x && !x->is_null()) {
+      c->vessel = String(*x, "controller.vessel");
+      if (!IsKnownVesselPreset(*c->vessel)) {
+        Fail("controller.vessel", "unknown vessel preset \"" + *c->vessel +
+                                      "\" (expected \"paper\" or \"cybership2\")");
+      }
+    }
+    // A relative error: the model's value times 1 + error, which must stay
+    // positive.
+    const auto error = [&](const char* key, double* out) {
+      if (const json* x = Find(v, key)) {
+        const std::string path = std::string("controller.") + key;
+        *out = Number(*x, path);
+        if (!(*out > -1.0 && *out <= 10.0)) {
+          Fail(path, "a relative error in (-1, 10], got " + FormatNumber(*out));
+        }
+      }
+    };
+    error("mass", &c->mass_error);
+    error("inertia", &c->inertia_error);
+    error("damping", &c->damping_error);
+  }
+
   void ParseSuccess(const json& v, SuccessConfig* c) const {
     CheckKeys(v, "success", {"tolerance", "hold", "settle_within", "recover_within", "diverged"});
     const int int_max = std::numeric_limits<int>::max();
@@ -680,6 +812,7 @@ class ScenarioParser {
   }
 
   const std::string& source_;
+  bool generated_formation_ = false;
 };
 
 // ---------------------------------------------------------------------------
@@ -848,6 +981,30 @@ bool CheckPath(const std::string& path, std::vector<PathSegment>* segments, std:
   return true;
 }
 
+// upper/lower input bounds default to the document's vessel preset's.
+bool IsPresetBound(const std::string& path) {
+  return path == "upper.input_min" || path == "upper.input_max" || path == "lower.input_min" ||
+         path == "lower.input_max";
+}
+
+json PresetBound(const json& doc, const std::string& path) {
+  std::string preset = "paper";
+  if (doc.is_object() && doc.contains("vessel") && doc["vessel"].is_string() &&
+      IsKnownVesselPreset(doc["vessel"].get<std::string>())) {
+    preset = doc["vessel"].get<std::string>();
+  }
+  const VesselModel v = MakeVesselModel(preset);
+  const auto list = [](const auto& e) {
+    json out = json::array();
+    for (int i = 0; i < e.size(); ++i) out.push_back(e[i]);
+    return out;
+  };
+  if (path == "upper.input_min") return list(v.velocity_min);
+  if (path == "upper.input_max") return list(v.velocity_max);
+  if (path == "lower.input_min") return list(v.tau_min);
+  return list(v.tau_max);
+}
+
 // `initial.velocities` is "uniform" by default; writing one component needs
 // the explicit list that "uniform" stands for.
 json UniformVelocities(const json& doc) {
@@ -945,6 +1102,14 @@ const json& ScenarioDefaults() {
     d["integrator_dt"] = nullptr;
     d["lower"]["np"] = nullptr;
     d["lower"]["input_reference"] = nullptr;  // the vessel preset's
+    d["length_unit"] = nullptr;               // the vessel preset's
+    // The generators' keys (resolved documents list the offsets, edges and
+    // poses they made instead).
+    d["formation"]["shape"] = nullptr;
+    d["formation"]["n"] = nullptr;
+    d["formation"]["spacing"] = nullptr;
+    d["topology"]["generate"] = {{"senders", nullptr}, {"backups", nullptr}};
+    d["initial"]["near_slots"] = {{"spread", nullptr}, {"heading", nullptr}, {"seed", nullptr}};
     d["lower"]["nc"] = nullptr;
     return d;
   }();
@@ -983,6 +1148,29 @@ Scenario ScenarioFromJson(const json& doc, const std::string& source) {
   return ScenarioParser(source).Parse(doc);
 }
 
+std::vector<std::string> ScenarioWarnings(const Scenario& s) {
+  std::vector<std::string> out;
+  const VesselModel v = MakeVesselModel(s.vessel);
+  const std::string unit = s.length_unit + "/s";
+  char text[320];
+  if (s.reference.speed > v.max_steady_speed) {
+    std::snprintf(text, sizeof text,
+                  "reference.speed: %g %s is above what the %s hull reaches at full thrust "
+                  "(%.3g %s steady)",
+                  s.reference.speed, unit.c_str(), s.vessel.c_str(), v.max_steady_speed,
+                  unit.c_str());
+    out.emplace_back(text);
+  }
+  if (s.reference.speed > s.upper.input_max[0]) {
+    std::snprintf(text, sizeof text,
+                  "reference.speed: %g %s is above the upper layer's surge bound "
+                  "upper.input_max[0] = %g",
+                  s.reference.speed, unit.c_str(), s.upper.input_max[0]);
+    out.emplace_back(text);
+  }
+  return out;
+}
+
 json ScenarioToJson(const Scenario& s) {
   const auto list2 = [](const std::vector<std::array<double, 2>>& v) {
     json out = json::array();
@@ -1001,6 +1189,7 @@ json ScenarioToJson(const Scenario& s) {
   doc["dt"] = s.dt;
   doc["plant"] = ToString(s.plant);
   doc["vessel"] = s.vessel;
+  doc["length_unit"] = s.length_unit;
   doc["integrator_dt"] = s.integrator_step();
   doc["algorithm"] = ToString(s.algorithm);
   doc["horizon"] = {{"np", s.horizon.np}, {"nc", s.horizon.nc}};
@@ -1009,6 +1198,7 @@ json ScenarioToJson(const Scenario& s) {
                   {"F", s.upper.F},
                   {"G", s.upper.G},
                   {"terminal", s.upper.terminal},
+                  {"rate", s.upper.rate},
                   {"input_min", s.upper.input_min},
                   {"input_max", s.upper.input_max},
                   {"kinematics", ToString(s.upper.kinematics)}};
@@ -1067,6 +1257,10 @@ json ScenarioToJson(const Scenario& s) {
     faults.push_back(fault);
   }
   doc["faults"] = faults;
+  doc["controller"] = {{"vessel", s.controller.vessel ? json(*s.controller.vessel) : json(nullptr)},
+                       {"mass", s.controller.mass_error},
+                       {"inertia", s.controller.inertia_error},
+                       {"damping", s.controller.damping_error}};
   doc["success"] = {{"tolerance", s.success.tolerance},
                     {"hold", s.success.hold},
                     {"settle_within", s.success.settle_within},
@@ -1108,6 +1302,9 @@ void SetScenarioPath(json* doc,
         if (prefix == "initial.velocities" &&
             (node->is_null() || (node->is_string() && node->get<std::string>() == "uniform"))) {
           *node = UniformVelocities(result);
+        } else if (node->is_null() && IsPresetBound(prefix)) {
+          // The bounds default to the vessel preset's, not the paper's.
+          *node = PresetBound(result, prefix);
         } else if (!node->is_null()) {
           throw InputError(source, prefix, "is not a list (it is " + Describe(*node) + ")");
         } else if (defaults && defaults->is_array()) {

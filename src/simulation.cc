@@ -18,7 +18,7 @@ namespace {
 bool SameUpperOptions(const UpperLayerOptions& a, const UpperLayerOptions& b) {
   return a.dt_s == b.dt_s && a.np == b.np && a.nc == b.nc &&
          a.frozen_heading == b.frozen_heading && a.Q == b.Q && a.R == b.R && a.F == b.F &&
-         a.G == b.G && a.terminal == b.terminal && a.input_min == b.input_min &&
+         a.G == b.G && a.terminal == b.terminal && a.rate == b.rate && a.input_min == b.input_min &&
          a.input_max == b.input_max && a.function_tolerance == b.function_tolerance &&
          a.max_iterations == b.max_iterations;
 }
@@ -44,7 +44,7 @@ UpperLayerSolver& TrialWorkspace::upper(const UpperLayerOptions& options) {
 
 LowerLayerSolver& TrialWorkspace::lower(const VesselModel& model,
                                         const LowerLayerOptions& options) {
-  if (!lower_ || lower_->model().name != model.name ||
+  if (!lower_ || !SameDynamics(lower_->model(), model) ||
       !SameLowerOptions(lower_->options(), options)) {
     lower_ = std::make_unique<LowerLayerSolver>(model, options);
   }
@@ -54,7 +54,8 @@ LowerLayerSolver& TrialWorkspace::lower(const VesselModel& model,
 struct FleetSimulation::Impl {
   const Scenario& s;
   TrialOptions options;
-  VesselModel model;
+  VesselModel model;             // the plant's hulls
+  VesselModel controller_model;  // what both layers predict with (SPEC §15 `controller`)
   ControllerContext context;
   Plant plant;
   Network network;
@@ -72,11 +73,15 @@ struct FleetSimulation::Impl {
       : s(scenario),
         options(opts),
         model(MakeVesselModel(scenario.vessel)),
-        context(scenario, model),
+        controller_model(PerturbedModel(
+            MakeVesselModel(scenario.controller.vessel.value_or(scenario.vessel)),
+            {scenario.controller.mass_error, scenario.controller.inertia_error,
+             scenario.controller.damping_error})),
+        context(scenario, controller_model),
         plant(scenario, model, opts.seed, opts.trial_index),
         network(scenario, opts.seed, opts.trial_index) {
     upper_solver = &ws->upper(context.upper);
-    lower_solver = &ws->lower(model, context.lower);
+    lower_solver = &ws->lower(controller_model, context.lower);
     n = s.num_vessels();
     // Before step 0 (SPEC D16): every vessel has accepted every sender's
     // initial message, on active and backup links alike.
@@ -122,7 +127,8 @@ struct FleetSimulation::Impl {
   void PlanAll() {
     for (int i = 0; i < n; ++i) {
       const UpperLayerSolution& u =
-          fleet[i].Plan(t, plant.state(i).pose, upper_solver, options.observe_upper);
+          fleet[i].Plan(t, plant.state(i).pose, plant.state(i).nu, upper_solver,
+                        options.observe_upper);
       RecordSolve(u.solve_us, u.iterations, u.status, &result.upper, i, Layer::kUpper);
       result.upper.max_terminal_residual =
           std::max(result.upper.max_terminal_residual, u.terminal_residual);

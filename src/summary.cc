@@ -11,6 +11,7 @@
 #include "usvdmpc/detector.h"
 #include "usvdmpc/run_output.h"
 #include "usvdmpc/scenario_io.h"
+#include "usvdmpc/vessel.h"
 
 namespace usvdmpc {
 
@@ -44,6 +45,17 @@ bool DrawnAt(const SweepSpec& spec, const std::string& path) {
 
 double RateOf(const json& x) { return x.is_number() ? x.get<double>() : std::nan(""); }
 
+// The unit of a cell's lengths: its document's, else its vessel preset's.
+std::string CellLengthUnit(const json& doc) {
+  const json unit = DocumentValue(doc, "length_unit");
+  if (unit.is_string()) return unit.get<std::string>();
+  const json vessel = DocumentValue(doc, "vessel");
+  if (vessel.is_string() && IsKnownVesselPreset(vessel.get<std::string>())) {
+    return MakeVesselModel(vessel.get<std::string>()).length_unit;
+  }
+  return "L";
+}
+
 }  // namespace
 
 json CellSummaryJson(const SweepSpec& spec,
@@ -72,7 +84,8 @@ json CellSummaryJson(const SweepSpec& spec,
               {"grid_index", at.grid},
               {"grid_keys", keys},
               {"detector", detector},
-              {"faults_per_trial", faults.is_array() ? faults.size() : 0}};
+              {"faults_per_trial", faults.is_array() ? faults.size() : 0},
+              {"length_unit", CellLengthUnit(doc)}};
   out.update(acc.Statistics());
   out["stopped_by_rule"] = stopped_by_rule;
   out["state"] = acc.State();
@@ -466,7 +479,8 @@ json MergeSummaries(const std::vector<json>& summaries, const std::vector<std::s
                   {"grid_index", cell.value("grid_index", 0)},
                   {"grid_keys", cell.value("grid_keys", json::array())},
                   {"detector", cell.value("detector", json(nullptr))},
-                  {"faults_per_trial", cell.value("faults_per_trial", 0)}};
+                  {"faults_per_trial", cell.value("faults_per_trial", 0)},
+                  {"length_unit", cell.value("length_unit", "L")}};
     entry.update(cells[c].Statistics());
     bool stopped = false;
     for (const json& s : summaries) stopped = stopped || s["cells"][c].value("stopped_by_rule", false);

@@ -11,8 +11,8 @@ namespace usvdmpc {
 using internal::ScalarPart;
 using internal::WrappedDifference;
 
-int UpperResidualCount(int np, bool use_assumed, int num_neighbours) {
-  return 3 * np * (2 + (use_assumed ? 1 : 0) + num_neighbours) + 3;
+int UpperResidualCount(int np, int nc, bool use_assumed, int num_neighbours, bool rate_term) {
+  return 3 * np * (2 + (use_assumed ? 1 : 0) + num_neighbours) + 3 + (rate_term ? 3 * nc : 0);
 }
 
 namespace {
@@ -21,7 +21,7 @@ namespace {
 struct UpperData {
   const UpperLayerOptions* options = nullptr;
   const UpperLayerProblem* problem = nullptr;
-  Eigen::Vector3d sqrt_Q, sqrt_R, sqrt_F, sqrt_G, sqrt_terminal;
+  Eigen::Vector3d sqrt_Q, sqrt_R, sqrt_F, sqrt_G, sqrt_terminal, sqrt_rate;
 };
 
 // Residuals of SPEC §7 for N_c = NC decision inputs, in this order: for each
@@ -74,6 +74,13 @@ struct UpperResidual {
     *r++ = data->sqrt_terminal[0] * (x - zt.x());
     *r++ = data->sqrt_terminal[1] * (y - zt.y());
     *r++ = data->sqrt_terminal[2] * WrappedDifference(psi - zt.z());
+    if (o.has_rate_term()) {
+      // sqrt(W_D)(u(j) - u(j-1)), u(-1) the measured velocity.
+      for (int a = 0; a < 3; ++a) *r++ = data->sqrt_rate[a] * (u[a] - p.u_prev[a]);
+      for (int j = 1; j < NC; ++j) {
+        for (int a = 0; a < 3; ++a) *r++ = data->sqrt_rate[a] * (u[3 * j + a] - u[3 * (j - 1) + a]);
+      }
+    }
     for (T* q = residual; q != r; ++q) {
       if (!std::isfinite(ScalarPart(*q))) return false;
     }
@@ -122,6 +129,12 @@ double UpperCost(const UpperLayerOptions& o,
     }
   }
   cost += weighted(o.terminal, z[o.np] - p.z_des[o.np]);
+  if (o.has_rate_term()) {
+    for (int j = 0; j < nc; ++j) {
+      const Eigen::Vector3d d = inputs[j] - (j == 0 ? p.u_prev : inputs[j - 1]);
+      cost += (o.rate.array() * d.array().square()).sum();
+    }
+  }
   return cost;
 }
 
@@ -147,7 +160,7 @@ struct UpperLayerSolver::Impl {
     UpperStructure& st = structures.emplace_back();
     st.use_assumed = assumed;
     st.num_neighbours = neighbours;
-    const int residuals = UpperResidualCount(o.np, assumed, neighbours);
+    const int residuals = UpperResidualCount(o.np, o.nc, assumed, neighbours, o.has_rate_term());
     ceres::CostFunction* cost = internal::DispatchControlHorizon(o.nc, [&]<int NC>() {
       return static_cast<ceres::CostFunction*>(
           new ceres::AutoDiffCostFunction<UpperResidual<NC>, ceres::DYNAMIC, 3 * NC>(
@@ -173,6 +186,7 @@ UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
   impl_->data.sqrt_F = options_.F.cwiseSqrt();
   impl_->data.sqrt_G = options_.G.cwiseSqrt();
   impl_->data.sqrt_terminal = options_.terminal.cwiseSqrt();
+  impl_->data.sqrt_rate = options_.rate.cwiseSqrt();
   impl_->solver_options =
       internal::LayerSolverOptions(options_.function_tolerance, options_.max_iterations);
 }

@@ -1,5 +1,9 @@
 #include "usvdmpc/vessel.h"
 
+#include <algorithm>
+#include <cmath>
+#include <iterator>
+#include <limits>
 #include <stdexcept>
 
 #include "usvdmpc/geometry.h"
@@ -15,6 +19,50 @@ void VesselModel::Finalize() {
   M(2, 1) = m * x_g - N_vdot;
   M(2, 2) = I_z - N_rdot;
   M_inv = M.inverse();
+  // Steady straight-line surge: d11(u) u = B(0,0) tau_u,max, by bisection
+  // (d11(u) u grows with u for the presets' damping).
+  const auto drag = [this](double u) { return (-X_u - X_uu * std::abs(u) - X_uuu * u * u) * u; };
+  const double thrust = B(0, 0) * tau_max(0);
+  if (drag(1e3) < thrust) {
+    max_steady_speed = std::numeric_limits<double>::infinity();
+  } else {
+    double lo = 0.0, hi = 1e3;
+    for (int i = 0; i < 200; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      (drag(mid) < thrust ? lo : hi) = mid;
+    }
+    max_steady_speed = 0.5 * (lo + hi);
+  }
+}
+
+bool SameDynamics(const VesselModel& a, const VesselModel& b) {
+  const double ca[] = {a.m, a.I_z, a.x_g, a.X_udot, a.Y_vdot, a.Y_rdot, a.N_vdot, a.N_rdot, a.X_u,
+                       a.X_uu, a.X_uuu, a.Y_v, a.Y_vv, a.Y_rv, a.Y_r, a.Y_vr, a.Y_rr, a.N_v,
+                       a.N_vv, a.N_rv, a.N_r, a.N_vr, a.N_rr, a.max_prediction_step_s};
+  const double cb[] = {b.m, b.I_z, b.x_g, b.X_udot, b.Y_vdot, b.Y_rdot, b.N_vdot, b.N_rdot, b.X_u,
+                       b.X_uu, b.X_uuu, b.Y_v, b.Y_vv, b.Y_rv, b.Y_r, b.Y_vr, b.Y_rr, b.N_v,
+                       b.N_vv, b.N_rv, b.N_r, b.N_vr, b.N_rr, b.max_prediction_step_s};
+  return std::equal(std::begin(ca), std::end(ca), std::begin(cb)) && a.B == b.B &&
+         a.tau_min == b.tau_min && a.tau_max == b.tau_max;
+}
+
+VesselModel PerturbedModel(const VesselModel& model, const ModelPerturbation& e) {
+  VesselModel v = model;
+  const double mass = 1.0 + e.mass, inertia = 1.0 + e.inertia, damping = 1.0 + e.damping;
+  v.m *= mass;
+  v.X_udot *= mass;
+  v.Y_vdot *= mass;
+  v.Y_rdot *= mass;
+  v.N_vdot *= mass;
+  v.I_z *= inertia;
+  v.N_rdot *= inertia;
+  for (double* d : {&v.X_u, &v.X_uu, &v.X_uuu, &v.Y_v, &v.Y_vv, &v.Y_rv, &v.Y_r, &v.Y_vr, &v.Y_rr,
+                    &v.N_v, &v.N_vv, &v.N_rv, &v.N_r, &v.N_vr, &v.N_rr}) {
+    *d *= damping;
+  }
+  if (e.mass != 0.0 || e.inertia != 0.0 || e.damping != 0.0) v.name += " (perturbed)";
+  v.Finalize();
+  return v;
 }
 
 bool IsKnownVesselPreset(const std::string& preset) {
@@ -66,6 +114,13 @@ VesselModel MakeVesselModel(const std::string& preset) {
     v.B << 1.0, 0.0, 0.0, 0.0, 0.0, 1.0;
     v.tau_min << -2.0, -1.5;
     v.tau_max << 2.0, 1.5;
+    // What the hull can follow (README, "CyberShip II in closed loop"): no
+    // sway command (it is not actuated: the upper layer's kinematics hold
+    // v = 0), surge forward up to its steady speed at full thrust (0.579
+    // m/s), yaw rates of its steady turns at part thrust.
+    v.velocity_min << 0.0, 0.0, -0.5;
+    v.velocity_max << 0.55, 0.0, 0.5;
+    v.length_unit = "m";
     v.max_prediction_step_s = 0.25;
   } else {
     throw std::invalid_argument("unknown vessel preset '" + preset + "'");

@@ -24,6 +24,7 @@ UpperLayerOptions UpperOptionsOf(const Scenario& s) {
   o.F = Eigen::Vector3d(s.upper.F.data());
   o.G = Eigen::Vector3d(s.upper.G.data());
   o.terminal = Eigen::Vector3d(s.upper.terminal.data());
+  o.rate = Eigen::Vector3d(s.upper.rate.data());
   o.input_min = Eigen::Vector3d(s.upper.input_min.data());
   o.input_max = Eigen::Vector3d(s.upper.input_max.data());
   return o;
@@ -134,12 +135,14 @@ void VesselController::Compensate(const Eigen::Vector3d& measured_pose) {
 
 const UpperLayerSolution& VesselController::Plan(int t,
                                                  const Eigen::Vector3d& measured_pose,
+                                                 const Eigen::Vector3d& measured_nu,
                                                  UpperLayerSolver* solver,
                                                  const UpperObserver* observer) {
   const Scenario& s = *c_->scenario;
   const int np = c_->upper.np;
   UpperLayerProblem& p = upper_problem_;
   p.z0 = measured_pose;
+  p.u_prev = measured_nu;
   p.d_hat = c_->features.post_verification ? d_hat_ : Eigen::Vector2d::Zero();
   // z_des(k): the reference estimate advanced k steps along the path, plus the slot.
   for (int k = 0; k <= np; ++k) {

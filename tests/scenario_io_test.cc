@@ -1,6 +1,8 @@
 #include "usvdmpc/scenario_io.h"
 
 #include <gtest/gtest.h>
+
+#include <map>
 #include <unistd.h>
 
 #include <filesystem>
@@ -70,12 +72,19 @@ TEST(InputErrorTest, WhatNamesFilePathAndMessage) {
 
 TEST(ScenarioDefaultsTest, HasEveryKeyOfTheSpec) {
   const json& d = ScenarioDefaults();
-  for (const char* key : {"name", "steps", "dt", "plant", "vessel", "integrator_dt", "algorithm",
-                          "horizon", "upper", "lower", "reference", "formation", "initial",
-                          "topology", "pv", "disturbance", "faults", "success"}) {
+  for (const char* key : {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
+                          "algorithm", "horizon", "upper", "lower", "reference", "formation",
+                          "initial", "topology", "pv", "disturbance", "faults", "controller",
+                          "success"}) {
     EXPECT_TRUE(d.contains(key)) << key;
   }
-  EXPECT_EQ(d.size(), 18u);
+  EXPECT_EQ(d.size(), 20u);
+  // The vessel preset's, and the generators unset.
+  EXPECT_TRUE(d["length_unit"].is_null());
+  EXPECT_TRUE(d["lower"]["input_reference"].is_null());
+  EXPECT_TRUE(d["formation"]["shape"].is_null());
+  EXPECT_TRUE(d["topology"]["generate"]["senders"].is_null());
+  EXPECT_TRUE(d["initial"]["near_slots"]["spread"].is_null());
   EXPECT_TRUE(d["integrator_dt"].is_null());
   EXPECT_TRUE(d["lower"]["np"].is_null());
   EXPECT_TRUE(d["lower"]["nc"].is_null());
@@ -114,12 +123,16 @@ TEST(ScenarioFromJsonTest, DefaultsRoundTrip) {
   EXPECT_EQ(resolved["lower"]["nc"], 4);
   const Scenario again = ScenarioFromJson(resolved, "resolved");
   EXPECT_EQ(ScenarioToJson(again), resolved);
-  // Every key of the defaults is present in the resolved form, and vice versa.
+  // Every key of the defaults is present in the resolved form, and vice
+  // versa, but the generators' keys: a resolved document lists the offsets,
+  // edges and poses they make.
   EXPECT_EQ(resolved.size(), ScenarioDefaults().size());
+  const std::map<std::string, size_t> generators = {{"formation", 3}, {"initial", 1}, {"topology", 1}};
   for (const auto& item : ScenarioDefaults().items()) {
     ASSERT_TRUE(resolved.contains(item.key())) << item.key();
     if (item.value().is_object()) {
-      EXPECT_EQ(resolved[item.key()].size(), item.value().size()) << item.key();
+      const size_t extra = generators.count(item.key()) ? generators.at(item.key()) : 0;
+      EXPECT_EQ(resolved[item.key()].size() + extra, item.value().size()) << item.key();
     }
   }
 }

@@ -52,6 +52,7 @@ struct ReferenceSolverSettings {
 //                 sqrt(F) (z(k) - z_assumed[k])                  if use_assumed
 //                 sqrt(G) (z(k) - z_j[k] - (o_i - o_j, 0))       per neighbour j
 //   terminal:     sqrt(W_T) (z(Np) - z_des[Np])
+//   j = 0..Nc-1:  sqrt(W_D) (u(j) - u(j-1)), u(-1) = u_prev    if W_D != 0
 // with every heading difference wrapped to (-pi, pi].
 
 // Residuals r(x) and, if jacobian is not null, dr/dx (analytic).

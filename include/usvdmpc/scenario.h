@@ -55,6 +55,7 @@ struct UpperConfig {
   std::array<double, 3> F{1, 1, 1};
   std::array<double, 3> G{1, 1, 1};
   std::array<double, 3> terminal{100, 100, 100};
+  std::array<double, 3> rate{0, 0, 0};  // W_D on u(j) - u(j-1), u(-1) measured (0: the paper's cost)
   std::array<double, 3> input_min{-2, -2, -2};
   std::array<double, 3> input_max{2, 2, 2};
   UpperKinematics kinematics = UpperKinematics::kNonlinear;
@@ -138,6 +139,16 @@ struct FaultConfig {
   double direction = 0.0;  // rad, for bias/ramp shifts
 };
 
+// The model both layers of every controller predict with (SPEC §15
+// `controller`): the plant's preset unless `vessel` names another, with
+// relative errors of mass, inertia and damping (0: exact).
+struct ControllerConfig {
+  std::optional<std::string> vessel;
+  double mass_error = 0.0;     // mass and added mass scaled by 1 + this
+  double inertia_error = 0.0;  // I_z and N_rdot
+  double damping_error = 0.0;  // every damping coefficient
+};
+
 struct SuccessConfig {
   double tolerance = 0.1;
   int hold = 3;
@@ -152,6 +163,9 @@ struct Scenario {
   double dt = 2.0;  // control period T (s)
   PlantMode plant = PlantMode::kKinematic;
   std::string vessel = "paper";
+  // Of every length in the scenario and its outputs; the vessel preset's
+  // unless the file sets it ("L" for the paper, "m" for CyberShip II).
+  std::string length_unit = "L";
   std::optional<double> integrator_dt;  // default dt / 20
   Algorithm algorithm = Algorithm::kDmpcPv;
   HorizonConfig horizon;
@@ -168,6 +182,7 @@ struct Scenario {
   PvConfig pv;
   DisturbanceConfig disturbance;
   std::vector<FaultConfig> faults;
+  ControllerConfig controller;
   SuccessConfig success;
 
   int num_vessels() const { return static_cast<int>(offsets.size()); }

@@ -42,6 +42,11 @@ nlohmann::json ReadJsonFile(const std::string& file);
 // and builds the Scenario. `source` names the file in errors.
 Scenario ScenarioFromJson(const nlohmann::json& doc, const std::string& source);
 
+// What a valid scenario asks that its vessel cannot do, as one line each:
+// a reference speed above the preset's steady speed at full thrust or above
+// the upper layer's surge bound.
+std::vector<std::string> ScenarioWarnings(const Scenario& scenario);
+
 // The resolved scenario as a complete document (every key present).
 nlohmann::json ScenarioToJson(const Scenario& scenario);
 

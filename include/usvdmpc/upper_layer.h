@@ -12,6 +12,9 @@
 //               + sum_j |z(k) - z_j(k) - (o_i - o_j)|^2_G      3 Np per neighbour
 //   + sum_{k=0..Np-1} |u(k) - V_des|^2_R                       3 Np
 //   + |z(Np) - z_des(Np)|^2_{W_T}                              3
+//   + sum_{j=0..Nc-1} |u(j) - u(j-1)|^2_{W_D}   (if W_D != 0)  3 Nc
+// with u(-1) = the vessel's measured body velocity: the rates a hull's
+// lower layer can deliver (not in the paper; zero by default).
 // Heading differences are wrapped to (-pi, pi].
 #pragma once
 
@@ -35,6 +38,8 @@ struct UpperLayerOptions {
   Eigen::Vector3d F = Eigen::Vector3d::Ones();
   Eigen::Vector3d G = Eigen::Vector3d::Ones();
   Eigen::Vector3d terminal = Eigen::Vector3d::Constant(100.0);
+  Eigen::Vector3d rate = Eigen::Vector3d::Zero();  // W_D on input changes (scenario upper.rate)
+  bool has_rate_term() const { return (rate.array() != 0.0).any(); }
   Eigen::Vector3d input_min = Eigen::Vector3d::Constant(-2.0);
   Eigen::Vector3d input_max = Eigen::Vector3d::Constant(2.0);
   // Ceres stopping rules (SPEC §7).
@@ -55,6 +60,8 @@ struct UpperLayerProblem {
   Eigen::Vector3d z0 = Eigen::Vector3d::Zero();
   Eigen::Vector2d d_hat = Eigen::Vector2d::Zero();  // per-step drift estimate (L)
   Eigen::Vector3d v_des = Eigen::Vector3d::Zero();  // (speed, 0, 0)
+  // u(-1) of the rate term: the measured body velocity.
+  Eigen::Vector3d u_prev = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector3d> z_des;               // size Np + 1
   bool use_assumed = false;
   std::vector<Eigen::Vector3d> z_assumed;  // size Np + 1 when use_assumed
@@ -90,7 +97,7 @@ double UpperCost(const UpperLayerOptions& options,
                  const std::vector<Eigen::Vector3d>& inputs);
 
 // Number of residuals of problem F_i for a given structure.
-int UpperResidualCount(int np, bool use_assumed, int num_neighbours);
+int UpperResidualCount(int np, int nc, bool use_assumed, int num_neighbours, bool rate_term);
 
 // A per-thread workspace holding the Ceres problem, its buffers and options.
 // The Ceres problem is built once per structure (N_p, N_c, F term, number of

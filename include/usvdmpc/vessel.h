@@ -44,9 +44,18 @@ struct VesselModel {
   double N_r = 0.0, N_vr = 0.0, N_rr = 0.0;
   // Input matrix B (3x2), tau = (thrust, rudder/yaw input).
   Eigen::Matrix<double, 3, 2> B = Eigen::Matrix<double, 3, 2>::Zero();
-  // Hard input bounds of the actuators.
+  // Hard input bounds of the actuators: the lower layer's bounds unless the
+  // scenario sets lower.input_min/max.
   Eigen::Vector2d tau_min = Eigen::Vector2d::Constant(-1.0);
   Eigen::Vector2d tau_max = Eigen::Vector2d::Constant(1.0);
+  // The velocity envelope (u, v, r) the upper layer may command: its bounds
+  // unless the scenario sets upper.input_min/max. A component with min == max
+  // is held there (an underactuated hull's sway).
+  Eigen::Vector3d velocity_min = Eigen::Vector3d::Constant(-2.0);
+  Eigen::Vector3d velocity_max = Eigen::Vector3d::Constant(2.0);
+  // The unit of every length in the model and in outputs: "L" (abstract,
+  // SPEC D2) or "m".
+  std::string length_unit = "L";
   // The lower layer's tau_eq reading unless the scenario sets one (SPEC §10,
   // scenario lower.input_reference).
   InputReference input_reference = InputReference::kSteadyState;
@@ -54,12 +63,29 @@ struct VesselModel {
   // lower period). Strong nonlinear damping makes a 2 s RK4 step unstable.
   double max_prediction_step_s = 0.0;
 
-  // Derived: M = M_RB + M_A and its inverse (filled by Finalize()).
+  // Derived (filled by Finalize()): M = M_RB + M_A and its inverse, and the
+  // steady surge speed at full thrust on a straight line (infinite without
+  // surge damping).
   Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
   Eigen::Matrix3d M_inv = Eigen::Matrix3d::Zero();
+  double max_steady_speed = 0.0;
 
   void Finalize();
 };
+
+// Relative errors of a controller's model (SPEC §15 `controller`): mass and
+// added mass scaled by 1 + mass, inertia by 1 + inertia, every damping
+// coefficient by 1 + damping.
+struct ModelPerturbation {
+  double mass = 0.0;
+  double inertia = 0.0;
+  double damping = 0.0;
+};
+VesselModel PerturbedModel(const VesselModel& model, const ModelPerturbation& error);
+
+// Whether two models have the same dynamics and bounds (a workspace's
+// solvers may be reused between them).
+bool SameDynamics(const VesselModel& a, const VesselModel& b);
 
 // The presets of SPEC §4. Throws std::invalid_argument for an unknown name.
 VesselModel MakeVesselModel(const std::string& preset);

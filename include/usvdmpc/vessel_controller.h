@@ -89,6 +89,7 @@ class VesselController {
   // message of step t.
   const UpperLayerSolution& Plan(int t,
                                  const Eigen::Vector3d& measured_pose,
+                                 const Eigen::Vector3d& measured_nu,
                                  UpperLayerSolver* solver,
                                  const UpperObserver* observer);
   // Step 6: a message from links()[link] sent at t (nullopt: nothing
