@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "bench_support.h"
+#include "usvdmpc/scenario_io.h"
 #include "usvdmpc/simulation.h"
 
 namespace usvdmpc::bench {
@@ -23,10 +24,26 @@ TrialOptions SweepTrialOptions(uint64_t trial_index) {
   return o;
 }
 
-// One step of all six vessels, both layers; a finished trial is replaced by
-// a new one outside the timed region.
+// The paper scenario with a generated wedge of n vessels 1 L apart
+// (formation.shape), each follower listening to its 2 nearest slots ahead
+// with 1 backup, starting within 0.3 L and 0.2 rad of its slot.
+Scenario WedgeFleet(int n) {
+  nlohmann::json doc = ReadJsonFile(USVDMPC_BENCH_SCENARIO);
+  doc.erase("faults");
+  SetScenarioPath(&doc, "formation.shape", "wedge", "bench");
+  SetScenarioPath(&doc, "formation.n", n, "bench");
+  SetScenarioPath(&doc, "formation.spacing", 1.0, "bench");
+  SetScenarioPath(&doc, "initial.near_slots.spread", 0.3, "bench");
+  SetScenarioPath(&doc, "initial.near_slots.heading", 0.2, "bench");
+  SetScenarioPath(&doc, "initial.near_slots.seed", 3, "bench");
+  return ScenarioFromJson(doc, "bench");
+}
+
+// One step of a fleet of N vessels (range(0)), both layers: the cost of a
+// step against fleet size. A finished trial is replaced by a new one outside
+// the timed region.
 void BM_FleetStep(benchmark::State& state) {
-  const Scenario& s = PaperScenario();
+  const Scenario s = WedgeFleet(static_cast<int>(state.range(0)));
   TrialWorkspace workspace;
   RunTrial(s, SweepTrialOptions(0), &workspace);  // builds the layer problems
   auto sim = std::make_unique<FleetSimulation>(s, SweepTrialOptions(0), &workspace);
@@ -77,7 +94,7 @@ void BM_SweepThroughput(benchmark::State& state) {
   state.counters["trials_per_second"] = wall_s > 0.0 ? static_cast<double>(trials) / wall_s : 0.0;
 }
 
-BENCHMARK(BM_FleetStep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_FleetStep)->Arg(6)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Trial)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_SweepThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 

@@ -1148,6 +1148,18 @@ Scenario ScenarioFromJson(const json& doc, const std::string& source) {
   return ScenarioParser(source).Parse(doc);
 }
 
+std::vector<std::array<int, 2>> ResolvedEdges(const json& doc, const std::string& source) {
+  json part = json::object();
+  if (doc.is_object()) {
+    for (const char* key : {"formation", "topology", "reference"}) {
+      if (doc.contains(key)) part[key] = doc[key];
+    }
+  }
+  // Poses at the slots, whatever the document lists: only the links matter.
+  part["initial"] = {{"near_slots", {{"spread", 0.0}}}};
+  return ScenarioFromJson(part, source).topology.edges;
+}
+
 std::vector<std::string> ScenarioWarnings(const Scenario& s) {
   std::vector<std::string> out;
   const VesselModel v = MakeVesselModel(s.vessel);

@@ -156,15 +156,28 @@ std::vector<std::pair<json, std::string>> ProbeValues(const DrawSpec& d) {
   return probes;
 }
 
-// Links of the normal topology of a scenario document (the default ones
-// when the document does not list any).
+// Links of the normal topology of a scenario document: listed, default or
+// generated from its formation (a cell's own: its grid may regenerate the
+// fleet). A document whose topology does not resolve gives its listed or
+// default links; its trials are invalid anyway.
 std::vector<json> EdgesOf(const json& doc) {
-  const json* edges = &ScenarioDefaults()["topology"]["edges"];
-  if (doc.contains("topology") && doc["topology"].is_object() &&
-      doc["topology"].contains("edges") && doc["topology"]["edges"].is_array()) {
-    edges = &doc["topology"]["edges"];
+  try {
+    std::vector<json> out;
+    for (const auto& e : ResolvedEdges(doc, "scenario")) out.push_back(json::array({e[0], e[1]}));
+    return out;
+  } catch (const InputError&) {
+    const json* edges = &ScenarioDefaults()["topology"]["edges"];
+    if (doc.contains("topology") && doc["topology"].is_object() &&
+        doc["topology"].contains("edges") && doc["topology"]["edges"].is_array()) {
+      edges = &doc["topology"]["edges"];
+    }
+    return std::vector<json>(edges->begin(), edges->end());
   }
-  return std::vector<json>(edges->begin(), edges->end());
+}
+
+bool HasEdgeDraw(const SweepSpec& spec) {
+  return std::any_of(spec.random.begin(), spec.random.end(),
+                     [](const DrawSpec& d) { return d.kind == DrawKind::kEdges; });
 }
 
 class SweepParser {
@@ -607,7 +620,7 @@ std::string SweepHash(const SweepSpec& spec) {
   return text;
 }
 
-std::vector<json> DrawValues(const SweepSpec& spec, uint64_t trial) {
+std::vector<json> DrawValues(const SweepSpec& spec, uint64_t trial, const std::vector<json>* edges) {
   std::vector<json> values;
   values.reserve(spec.random.size());
   for (size_t i = 0; i < spec.random.size(); ++i) {
@@ -626,10 +639,13 @@ std::vector<json> DrawValues(const SweepSpec& spec, uint64_t trial) {
         values.emplace_back(rng.Normal(d.a, d.b));
         break;
       case DrawKind::kChoice:
-      case DrawKind::kEdges:
-        values.push_back(d.choices[static_cast<size_t>(
-            rng.UniformInt(0, static_cast<int64_t>(d.choices.size()) - 1))]);
+      case DrawKind::kEdges: {
+        // An edge comes from the cell's own links when the caller has them.
+        const std::vector<json>& from = d.kind == DrawKind::kEdges && edges ? *edges : d.choices;
+        values.push_back(
+            from[static_cast<size_t>(rng.UniformInt(0, static_cast<int64_t>(from.size()) - 1))]);
         break;
+      }
     }
   }
   return values;
@@ -638,7 +654,9 @@ std::vector<json> DrawValues(const SweepSpec& spec, uint64_t trial) {
 TrialDocument MakeTrialDocument(const SweepSpec& spec, long long cell, uint64_t trial) {
   TrialDocument out;
   out.scenario = CellDocument(spec, cell);
-  const std::vector<json> draws = DrawValues(spec, trial);
+  std::vector<json> edges;
+  if (HasEdgeDraw(spec)) edges = EdgesOf(out.scenario);
+  const std::vector<json> draws = DrawValues(spec, trial, HasEdgeDraw(spec) ? &edges : nullptr);
   for (size_t i = 0; i < spec.random.size(); ++i) out.draws[spec.random[i].path] = draws[i];
   ApplyDraws(spec, LocateCell(spec, cell), draws, &out.scenario, &out.not_applied);
   return out;
@@ -656,13 +674,17 @@ void ValidateSweep(const SweepSpec& spec) {
   for (long long cell = 0; cell < cells; ++cell) {
     const CellLocation at = LocateCell(spec, cell);
     const json cell_doc = CellDocument(spec, cell);
+    std::vector<json> cell_edges;
+    if (HasEdgeDraw(spec)) cell_edges = EdgesOf(cell_doc);
     const auto with_draws = [&](size_t probed, const json& probe_value,
                                 const std::string& location) {
       json doc = cell_doc;
       for (size_t i = 0; i < spec.random.size(); ++i) {
         const DrawSpec& d = spec.random[i];
         if (!DrawApplies(spec, at, d)) continue;
-        Apply(&doc, d.path, i == probed ? probe_value : TypicalValue(d), spec.source,
+        json typical = TypicalValue(d);
+        if (d.kind == DrawKind::kEdges && !cell_edges.empty()) typical = cell_edges.front();
+        Apply(&doc, d.path, i == probed ? probe_value : typical, spec.source,
               i == probed ? location : Key("random", d.path));
       }
       return doc;
@@ -675,10 +697,13 @@ void ValidateSweep(const SweepSpec& spec) {
                        "in " + CellLabel(spec, cell) + " the scenario is invalid: " +
                            (e.json_path().empty() ? "" : e.json_path() + ": ") + e.message());
     }
-    // Each draw at its bounds or choices, the others typical.
+    // Each draw at its bounds or choices (a cell's own edges), the others
+    // typical.
     for (size_t i = 0; i < spec.random.size(); ++i) {
       if (!DrawApplies(spec, at, spec.random[i])) continue;
-      for (const auto& [value, location] : ProbeValues(spec.random[i])) {
+      DrawSpec probed = spec.random[i];
+      if (probed.kind == DrawKind::kEdges) probed.choices = cell_edges;
+      for (const auto& [value, location] : ProbeValues(probed)) {
         try {
           ScenarioFromJson(with_draws(i, value, location), "scenario");
         } catch (const InputError& e) {

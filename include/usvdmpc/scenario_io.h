@@ -3,6 +3,7 @@
 // the JSON path (e.g. "faults[0].link").
 #pragma once
 
+#include <array>
 #include <functional>
 #include <ostream>
 #include <stdexcept>
@@ -41,6 +42,12 @@ nlohmann::json ReadJsonFile(const std::string& file);
 // types and ranges checked, topology connectivity and fault targets checked)
 // and builds the Scenario. `source` names the file in errors.
 Scenario ScenarioFromJson(const nlohmann::json& doc, const std::string& source);
+
+// The normal topology's links [sender, receiver] of a scenario document, as
+// the scenario would resolve them (listed, default or generated from its
+// formation), without validating the rest of it. Throws InputError when the
+// formation or topology is invalid.
+std::vector<std::array<int, 2>> ResolvedEdges(const nlohmann::json& doc, const std::string& source);
 
 // What a valid scenario asks that its vessel cannot do, as one line each:
 // a reference speed above the preset's steady speed at full thrust or above

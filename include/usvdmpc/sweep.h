@@ -140,7 +140,11 @@ nlohmann::json CellDocument(const SweepSpec& spec, long long cell);
 
 // The values drawn for trial k, one per `random` key in order: they depend on
 // (seed, k, key index) only, never on the cell.
-std::vector<nlohmann::json> DrawValues(const SweepSpec& spec, uint64_t trial);
+// {"choice": "edges"} draws from `edges` when given (a cell's own links),
+// else from the base scenario's.
+std::vector<nlohmann::json> DrawValues(const SweepSpec& spec,
+                                       uint64_t trial,
+                                       const std::vector<nlohmann::json>* edges = nullptr);
 
 // The scenario document of (cell, trial) and what was drawn for it.
 //
