@@ -62,6 +62,20 @@ namespace {
 
 bool OutOfBand(double e, double tolerance) { return !(e <= tolerance); }
 
+// E as the scores see it: capped at `diverged`, a non-finite E at the cap.
+double CappedError(double e, double diverged) {
+  return std::isfinite(e) ? std::min(e, diverged) : diverged;
+}
+
+// max E over [from, to) (capped), 0 for an empty range.
+double CappedPeak(const std::vector<double>& e, int64_t from, int64_t to, double diverged) {
+  double peak = 0.0;
+  for (int64_t t = std::max<int64_t>(from, 0); t < to; ++t) {
+    peak = std::max(peak, CappedError(e[t], diverged));
+  }
+  return peak;
+}
+
 // Excursions after the converged step t_c (SPEC §11).
 std::vector<Excursion> FindExcursions(const std::vector<double>& e, int converged,
                                       const SuccessConfig& c) {
@@ -125,6 +139,13 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s, const TrialOutcome& outcome)
   m.rms_formation_error =
       count > 0 ? std::sqrt(sum_sq / count) : std::numeric_limits<double>::quiet_NaN();
 
+  // Robustness scores (metrics.h): worst over the faults in the run, else
+  // the fault-free margin.
+  bool any_fault_in_run = false;
+  double worst_margin = std::numeric_limits<double>::infinity();
+  double worst_stealth = std::numeric_limits<double>::infinity();
+  double worst_delay = 0.0;
+
   const auto corrupted = CorruptedLinks(s);
   std::vector<bool> explained(declarations.size(), false);
   for (size_t fi = 0; fi < s.faults.size(); ++fi) {
@@ -174,7 +195,25 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s, const TrialOutcome& outcome)
       while (!OutOfBand(e[last_out], c.tolerance)) --last_out;
       fm.recovery_steps = static_cast<int>(last_out + 1 - f.start);
     }
+    any_fault_in_run = true;
+    const int64_t undetected_until = first_active ? int64_t{*first_active} + 1 : window_end;
+    worst_margin =
+        std::min(worst_margin, c.tolerance - CappedPeak(e, f.start, window_end, c.diverged));
+    worst_stealth = std::min(
+        worst_stealth, c.tolerance - CappedPeak(e, f.start, undetected_until, c.diverged));
+    worst_delay = std::max(worst_delay, static_cast<double>(first_active
+                                                                ? *first_active - f.start
+                                                                : window_end - f.start));
     m.faults.push_back(fm);
+  }
+  if (any_fault_in_run) {
+    m.scores.margin = worst_margin;
+    m.scores.stealth_margin = worst_stealth;
+    m.scores.detection_delay = worst_delay;
+  } else if (n > 0) {
+    const int from = std::min(c.settle_within, n - 1);
+    m.scores.margin = m.scores.stealth_margin = c.tolerance - CappedPeak(e, from, n, c.diverged);
+    m.scores.detection_delay = 0.0;
   }
   m.false_alarms = static_cast<int>(std::count(explained.begin(), explained.end(), false));
 
@@ -183,6 +222,37 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s, const TrialOutcome& outcome)
               *m.converged_step <= c.settle_within && excursions_ok &&
               m.final_formation_error <= c.tolerance;
   return m;
+}
+
+const char* ToString(ScoreKind score) {
+  switch (score) {
+    case ScoreKind::kMargin:
+      return "margin";
+    case ScoreKind::kStealthMargin:
+      return "stealth_margin";
+    case ScoreKind::kDetectionDelay:
+      return "detection_delay";
+  }
+  return "?";
+}
+
+std::optional<ScoreKind> ScoreKindFromString(const std::string& name) {
+  for (ScoreKind k : kAllScores) {
+    if (name == ToString(k)) return k;
+  }
+  return std::nullopt;
+}
+
+double ScoreOf(const RobustnessScores& scores, ScoreKind score) {
+  switch (score) {
+    case ScoreKind::kMargin:
+      return scores.margin;
+    case ScoreKind::kStealthMargin:
+      return scores.stealth_margin;
+    case ScoreKind::kDetectionDelay:
+      return scores.detection_delay;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
 }
 
 namespace {

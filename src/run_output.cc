@@ -124,7 +124,14 @@ json TrialMetricsJson(const TrialMetrics& m) {
           {"diverged", m.diverged},
           {"success", m.success},
           {"post_verification", pv},
-          {"faults", faults}};
+          {"faults", faults},
+          {"scores", ScoresJson(m.scores)}};
+}
+
+json ScoresJson(const RobustnessScores& scores) {
+  json out = json::object();
+  for (ScoreKind k : kAllScores) out[ToString(k)] = Number(ScoreOf(scores, k));
+  return out;
 }
 
 json RunToJson(const Scenario& scenario, const TrialOptions& options, const TrialResult& r) {

@@ -580,6 +580,14 @@ TrialMetrics TrialMetricsFromJson(const json& m, const std::string& source) {
     }
     out.faults.push_back(fm);
   }
+  // Lines written before the scores existed have none: they stay NaN.
+  if (m.contains("scores")) {
+    const json& scores = m["scores"];
+    if (!scores.is_object()) fail("scores", "expected an object");
+    out.scores.margin = real(scores, "margin", "scores.");
+    out.scores.stealth_margin = real(scores, "stealth_margin", "scores.");
+    out.scores.detection_delay = real(scores, "detection_delay", "scores.");
+  }
   return out;
 }
 

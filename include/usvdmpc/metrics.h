@@ -7,7 +7,9 @@
 #pragma once
 
 #include <array>
+#include <limits>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "usvdmpc/scenario.h"
@@ -45,6 +47,47 @@ struct FaultMetrics {
   double peak_formation_error = 0.0;
 };
 
+// Continuous robustness scores of one trial, from the quantities above, so
+// that an optimiser (usvdmpc search, search.h) has a slope to follow where the
+// pass/fail metrics are flat. Formation errors are capped at
+// `success.diverged` (a non-finite E counts as that cap), so every score of a
+// completed trial is finite. Per fault, with A = [start, end) and W = [start,
+// end + recover_within) cut at the last step as for FaultMetrics:
+//
+//   margin          = tolerance - max_{t in W} E(t)
+//                     (negative: the fault broke the formation);
+//   stealth_margin  = tolerance - max_{t in [start, d]} E(t), d the step of
+//                     the first declaration in A on a link the fault
+//                     corrupts (a §11 detection), or W's last step when it
+//                     is not detected; E(d) is still the damage of messages
+//                     accepted before the declaration (negative: damage
+//                     beyond tolerance before anyone noticed);
+//   detection_delay = d - start when detected in A, else |W| (censored: an
+//                     undetected or late-detected fault counts as unseen for
+//                     the whole window, as §11 never counts a late detection);
+//                     |W| for algorithms without post-verification (steps).
+//
+// Over several faults a score is the worst of them (the smallest margin, the
+// longest delay); faults that start after the last step run are skipped.
+// With no fault in the run the margins are the fault-free margin, tolerance -
+// max E over [settle_within, steps) (the last step alone when the run is
+// shorter), and detection_delay is 0. Larger margins are safer; a worst-case
+// search minimises them (or maximises the delay).
+struct RobustnessScores {
+  double margin = std::numeric_limits<double>::quiet_NaN();
+  double stealth_margin = std::numeric_limits<double>::quiet_NaN();
+  double detection_delay = std::numeric_limits<double>::quiet_NaN();
+};
+
+// The scores by name, for search objectives and outputs.
+enum class ScoreKind { kMargin, kStealthMargin, kDetectionDelay };
+inline constexpr ScoreKind kAllScores[] = {ScoreKind::kMargin, ScoreKind::kStealthMargin,
+                                           ScoreKind::kDetectionDelay};
+const char* ToString(ScoreKind score);
+// nullopt for an unknown name.
+std::optional<ScoreKind> ScoreKindFromString(const std::string& name);
+double ScoreOf(const RobustnessScores& scores, ScoreKind score);
+
 struct TrialMetrics {
   std::optional<int> converged_step;  // first step in band; null if none
   double final_formation_error = 0.0;
@@ -57,6 +100,7 @@ struct TrialMetrics {
   bool success = false;
   bool post_verification = false;  // detection figures are meaningful
   std::vector<FaultMetrics> faults;
+  RobustnessScores scores;
 
   // The longest closed excursion, 0 when none; unrecovered() says whether
   // one is still open.

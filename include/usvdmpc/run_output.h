@@ -19,7 +19,11 @@ nlohmann::json RunToJson(const Scenario& scenario,
 // {count, mean_us, p50_us, p95_us, p99_us, max_us, mean_iterations, failures}.
 nlohmann::json LayerSolveJson(const LayerSolveRecord& record);
 
+// SPEC §11 metrics and the robustness scores (metrics.h) under `scores`.
 nlohmann::json TrialMetricsJson(const TrialMetrics& metrics);
+// {"margin": …, "stealth_margin": …, "detection_delay": …} (null when not
+// computed).
+nlohmann::json ScoresJson(const RobustnessScores& scores);
 
 // The thread CPU and wall time of the trial and of each step.
 nlohmann::json StepTimingJson(const StepTiming& timing);
