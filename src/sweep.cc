@@ -218,7 +218,7 @@ class SweepParser {
     return spec;
   }
 
- private:
+  // The pieces below are also ParseDrawSpec and ParseBaseScenario.
   [[noreturn]] void Fail(const std::string& path, const std::string& message) const {
     throw InputError(source_, path, message);
   }
@@ -243,20 +243,24 @@ class SweepParser {
   }
 
   void ParseBase(const ordered_json& v, SweepSpec* spec) const {
+    ParseBase(v, &spec->base, &spec->base_source);
+  }
+
+  void ParseBase(const ordered_json& v, json* base, std::string* base_source) const {
     if (v.is_string()) {
       std::filesystem::path file = v.get<std::string>();
       if (file.empty()) Fail("scenario", "empty path");
       if (file.is_relative()) file = std::filesystem::path(base_dir_) / file;
-      spec->base_source = file.lexically_normal().string();
+      *base_source = file.lexically_normal().string();
       try {
-        spec->base = ReadJsonFile(spec->base_source);
+        *base = ReadJsonFile(*base_source);
       } catch (const InputError& e) {
         Fail("scenario", std::string("cannot read the base scenario: ") + e.what());
       }
-      if (!spec->base.is_object()) Fail("scenario", spec->base_source + " is not a JSON object");
+      if (!base->is_object()) Fail("scenario", *base_source + " is not a JSON object");
     } else if (v.is_object()) {
-      spec->base = json(v);
-      spec->base_source = source_;
+      *base = json(v);
+      *base_source = source_;
     } else {
       Fail("scenario", "must be a file path or an inline scenario object");
     }
@@ -366,7 +370,7 @@ class SweepParser {
           if (axis.path == item.key()) Fail(location, "is also a grid key");
         }
       }
-      spec->random.push_back(ParseDraw(item.key(), location, item.value(), *spec));
+      spec->random.push_back(ParseDraw(item.key(), location, item.value(), spec->base));
     }
   }
 
@@ -393,7 +397,7 @@ class SweepParser {
   DrawSpec ParseDraw(const std::string& path,
                      const std::string& location,
                      const ordered_json& v,
-                     const SweepSpec& spec) const {
+                     const json& base) const {
     if (!v.is_object() || v.size() != 1) {
       Fail(location,
            "a draw is an object with one key: {\"uniform\": [a, b]}, {\"uniform_int\": [a, b]}, "
@@ -425,7 +429,7 @@ class SweepParser {
     } else if (kind == "choice") {
       if (arg.is_string() && arg.get<std::string>() == "edges") {
         d.kind = DrawKind::kEdges;
-        d.choices = EdgesOf(spec.base);
+        d.choices = EdgesOf(base);
         if (d.choices.empty()) Fail(at, "the base scenario's topology has no edges");
       } else if (arg.is_array()) {
         if (arg.empty()) Fail(at, "an empty list");
@@ -510,6 +514,22 @@ uint64_t Fnv1a(const std::string& text) {
 }
 
 }  // namespace
+
+DrawSpec ParseDrawSpec(const std::string& path,
+                       const std::string& location,
+                       const ordered_json& draw,
+                       const json& base,
+                       const std::string& source) {
+  return SweepParser(source, "").ParseDraw(path, location, draw, base);
+}
+
+void ParseBaseScenario(const ordered_json& value,
+                       const std::string& source,
+                       const std::string& base_dir,
+                       json* base,
+                       std::string* base_source) {
+  SweepParser(source, base_dir).ParseBase(value, base, base_source);
+}
 
 bool LooksLikeSweep(const json& doc) {
   if (!doc.is_object()) return false;

@@ -92,6 +92,27 @@ struct SweepSpec {
   std::optional<StopRule> stop;
 };
 
+// Pieces of the sweep file that other designs share (search.h).
+//
+// One draw object ({"uniform": [a, b]}, {"uniform_int": [a, b]},
+// {"normal": [mean, std]}, {"choice": [...]}, {"choice": "edges"}) for the
+// scenario path `path`, named `location` in errors (random["…"], box["…"]);
+// `base` gives the edges. Throws InputError naming `source`.
+DrawSpec ParseDrawSpec(const std::string& path,
+                       const std::string& location,
+                       const nlohmann::ordered_json& draw,
+                       const nlohmann::json& base,
+                       const std::string& source);
+
+// A `scenario` key: a file path (relative to `base_dir` unless absolute) or
+// an inline object; sets the document and the file it came from (`source`
+// for an inline one). Throws InputError naming `source` and "scenario".
+void ParseBaseScenario(const nlohmann::ordered_json& value,
+                       const std::string& source,
+                       const std::string& base_dir,
+                       nlohmann::json* base,
+                       std::string* base_source);
+
 // True for a document that looks like a sweep rather than a scenario: an
 // object with any of the top-level keys `grid`, `random`, `trials`,
 // `scenario`, `seed` (none of them is a scenario key).
