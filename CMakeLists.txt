@@ -14,6 +14,18 @@ find_package(Ceres 2.0 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.9 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
+# Worst-case search (`usvdmpc search`): NLopt's derivative-free methods,
+# through its C API, which Debian's libnlopt-dev and libnlopt-cxx-dev both
+# export (whichever config CMake finds first).
+find_package(NLopt 2.4 REQUIRED CONFIG)
+if(TARGET NLopt::nlopt)
+  set(USVDMPC_NLOPT_TARGET NLopt::nlopt)
+elseif(TARGET NLopt::nlopt_cxx)
+  set(USVDMPC_NLOPT_TARGET NLopt::nlopt_cxx)
+else()
+  message(FATAL_ERROR "NLopt found without an NLopt::nlopt target (install libnlopt-cxx-dev)")
+endif()
+message(STATUS "usvdmpc: NLopt ${NLopt_VERSION} (${USVDMPC_NLOPT_TARGET})")
 # Optional: sweeps over MPI ranks (`usvdmpc sweep --mpi`).
 find_package(MPI COMPONENTS CXX)
 
@@ -41,7 +53,7 @@ target_include_directories(usvdmpc PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(usvdmpc
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
-  PRIVATE Ceres::ceres OpenMP::OpenMP_CXX)
+  PRIVATE Ceres::ceres OpenMP::OpenMP_CXX ${USVDMPC_NLOPT_TARGET})
 # Residual jets of the largest layer problems stay on the stack (no heap
 # allocation per cost evaluation); see bench/README.md for the measurement.
 target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)

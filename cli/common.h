@@ -33,11 +33,13 @@ int Sweep(const std::vector<std::string>& args);
 int Validate(const std::vector<std::string>& args);
 int Merge(const std::vector<std::string>& args);
 int Export(const std::vector<std::string>& args);
+int Search(const std::vector<std::string>& args);
 
 extern const char* const kRunUsage;
 extern const char* const kSweepUsage;
 extern const char* const kValidateUsage;
 extern const char* const kMergeUsage;
 extern const char* const kExportUsage;
+extern const char* const kSearchUsage;
 
 }  // namespace usvdmpc::cli

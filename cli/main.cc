@@ -18,7 +18,9 @@ const char* kUsage =
     "  merge SUMMARY.json...    join the summaries (or trials files) of a sweep's shards\n"
     "  export FILE --csv OUT    a summary (one row per cell) or trials.jsonl (one row per\n"
     "                           trial) as a flat CSV table\n"
-    "  validate FILE.json       check a scenario or sweep file without running it\n"
+    "  search SEARCH.json       the worst case of a box of scenario values for a robustness\n"
+    "                           score: NLopt against random search at the same budget\n"
+    "  validate FILE.json       check a scenario, sweep or search file without running it\n"
     "\n"
     "Exit status: 0 success, 2 bad input, 1 internal failure.\n";
 
@@ -50,6 +52,10 @@ int main(int argc, char** argv) {
     if (command == "export") {
       usage = kExportUsage;
       return Export(args);
+    }
+    if (command == "search") {
+      usage = kSearchUsage;
+      return Search(args);
     }
     if (command == "validate") {
       usage = kValidateUsage;

@@ -1,16 +1,18 @@
-// usvdmpc validate FILE.json: a scenario or a sweep, checked as a run or a
-// sweep would check it, without running anything.
+// usvdmpc validate FILE.json: a scenario, a sweep or a search, checked as a
+// run, a sweep or a search would check it, without running anything.
 #include <cstdio>
 
 #include "common.h"
 #include "usvdmpc/scenario_io.h"
+#include "usvdmpc/search.h"
 #include "usvdmpc/sweep.h"
 
 namespace usvdmpc::cli {
 
 const char* const kValidateUsage =
     "usage: usvdmpc validate FILE.json\n"
-    "  Checks a scenario or a sweep file (every cell, every draw at its bounds) and\n"
+    "  Checks a scenario, a sweep (every cell, every draw at its bounds) or a search file\n"
+    "  (every box key at its bounds and choices) and\n"
     "  prints what it describes. Exit 0 when valid, 2 with the file, the JSON path and\n"
     "  the reason when not.\n";
 
@@ -19,7 +21,26 @@ int Validate(const std::vector<std::string>& args) {
     if (IsHelp(a)) throw HelpRequested();
   }
   if (args.size() != 1) throw UsageError("validate takes exactly one file");
-  if (LooksLikeSweep(ReadJsonFile(args[0]))) {
+  const nlohmann::json doc = ReadJsonFile(args[0]);
+  // A search also has `scenario` and `seed`: it is told apart first.
+  if (LooksLikeSearch(doc)) {
+    const SearchSpec spec = LoadSearch(args[0]);
+    ValidateSearch(spec);
+    size_t choices = 0, integers = 0;
+    for (const DrawSpec& d : spec.box) {
+      choices += d.kind == DrawKind::kChoice || d.kind == DrawKind::kEdges;
+      integers += d.kind == DrawKind::kUniformInt;
+    }
+    std::printf("%s: valid search '%s' (%zu box keys: %zu continuous, %zu integer, %zu choice "
+                "in %lld combinations; %s %s; %lld trials per method = %lld points x %d "
+                "replications)\n",
+                args[0].c_str(), spec.name.c_str(), spec.box.size(),
+                spec.box.size() - choices - integers, integers, choices, spec.arms(),
+                ToString(spec.objective.sense), ToString(spec.objective.score), spec.budget,
+                spec.points(), spec.replications);
+    return 0;
+  }
+  if (LooksLikeSweep(doc)) {
     const SweepSpec spec = LoadSweep(args[0]);
     ValidateSweep(spec);
     size_t keys = 0;

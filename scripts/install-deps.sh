@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake ninja-build git pkg-config
-  libceres-dev libeigen3-dev nlohmann-json3-dev
+  libceres-dev libeigen3-dev nlohmann-json3-dev libnlopt-cxx-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   python3-matplotlib python3-numpy python3-jsonschema python3-pandas
   # Optional parts, found at configure time; installed so that their tests run:
