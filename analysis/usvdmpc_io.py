@@ -4,7 +4,8 @@
 The documents are those of SPEC §13: `usvdmpc.run/2` (one simulated scenario, from
 `usvdmpc run`) and `usvdmpc.summary/2` (a Monte Carlo sweep, from `usvdmpc sweep`), plus the
 optional per-trial `trials.jsonl` of `usvdmpc sweep --trials-out`, one `usvdmpc.trial/2`
-object per line. Version 1 documents are refused (their fault metrics mean something else:
+object per line, and the `usvdmpc.search/1` result of `usvdmpc search` with its history file
+(one `usvdmpc.search_history/1` object per line). Version 1 documents are refused (their fault metrics mean something else:
 a detection then included declarations made after the fault had stopped).
 
 Bad input (a missing file, malformed JSON, a wrong `schema`, a field of the wrong type) raises
@@ -22,6 +23,8 @@ import sys
 RUN_SCHEMA = "usvdmpc.run/2"
 SUMMARY_SCHEMA = "usvdmpc.summary/2"
 TRIAL_SCHEMA = "usvdmpc.trial/2"
+SEARCH_SCHEMA = "usvdmpc.search/1"
+SEARCH_HISTORY_SCHEMA = "usvdmpc.search_history/1"
 
 # The paper's names (§5.2): Algorithm 1 is the proposed one, 2 the decentralized baseline,
 # 3 the DMPC of reference [40] without post-verification.
@@ -158,6 +161,45 @@ def load_summary(path):
     return doc
 
 
+def load_search(path):
+    """A usvdmpc.search/1 result and its history lines (the file it names, beside it):
+    returns (result, {"optimizer": [...], "random": [...]}), each list in evaluation order."""
+    doc = load_json(path, SEARCH_SCHEMA)
+    c = _Checker(path)
+    c.get(doc, "objective", "", "object")
+    for key in ("score", "sense"):
+        c.get(doc["objective"], key, "objective", "string")
+    for method in ("optimizer", "random"):
+        c.get(doc, method, "", "object")
+        c.get(doc[method], "evaluations", method, "int")
+    name = c.get(doc, "history_file", "", "string")
+    history_path = os.path.join(os.path.dirname(os.path.abspath(path)), name)
+    text = _read_text(history_path)
+    history = {"optimizer": [], "random": []}
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        rec = _parse(line, history_path, number)
+        where = f"{history_path}:{number}"
+        if not isinstance(rec, dict) or rec.get("schema") != SEARCH_HISTORY_SCHEMA:
+            raise InputError(f"{where}: {_schema_problem(rec if isinstance(rec, dict) else {}, (SEARCH_HISTORY_SCHEMA,))}")
+        h = _Checker(where)
+        method = h.get(rec, "method", "", "string")
+        if method not in history:
+            h.fail("method", f"expected 'optimizer' or 'random', got {method!r}")
+        h.get(rec, "evaluation", "", "int")
+        h.get(rec, "trials", "", "int")
+        h.get(rec, "best_score", "", "number", nullable=True)
+        h.get(rec, "score", "", "number", nullable=True)
+        history[method].append(rec)
+    for method, lines in history.items():
+        if len(lines) != doc[method]["evaluations"]:
+            raise InputError(f"{history_path}: {len(lines)} {method} lines, but {path} says "
+                             f"{doc[method]['evaluations']} evaluations")
+    doc["_path"] = path
+    return doc, history
+
+
 def load_trials(path):
     """The usvdmpc.trial/2 lines of a trials.jsonl, each a JSON object; blank lines are skipped.
     Each record gets `_line` (its 1-based line number). Lines of trials that did not complete
@@ -281,6 +323,11 @@ def _validate_metrics(c, m, where, faults_len=None):
         for key in ("detection_delay", "late_after_end", "onset", "recovery_steps", "out_of_band_steps"):
             c.get(f, key, w, "int", nullable=True)
         c.get(f, "peak_formation_error", w, "number", nullable=True)
+    # Robustness scores: written since their introduction within /2, absent before.
+    scores = c.get(m, "scores", where, "object", optional=True)
+    if scores is not None:
+        for key in ("margin", "stealth_margin", "detection_delay"):
+            c.get(scores, key, f"{where}.scores", "number", nullable=True)
 
 
 def _validate_run(doc, path):

@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """Validates usvdmpc outputs against the JSON Schemas in analysis/schemas/.
 
-Each FILE is a JSON document (`usvdmpc.run/2`, `usvdmpc.summary/2`) or a trials.jsonl file
-(one `usvdmpc.trial/2` object per line); its `schema` field chooses the schema. Prints one
+Each FILE is a JSON document (`usvdmpc.run/2`, `usvdmpc.summary/2`, `usvdmpc.search/1`) or a
+JSONL file (trials.jsonl: one `usvdmpc.trial/2` object per line; a search's history: one
+`usvdmpc.search_history/1` per line); its `schema` field chooses the schema. Prints one
 line per file ("FILE: valid usvdmpc.run/2", "FILE: 120 valid usvdmpc.trial/2 lines") and exits
 0 when every file is valid. The first violation is one line on stderr naming the file (and
 line), the JSON path and what is wrong, exit status 2. Needs python3-jsonschema (Debian's,
@@ -24,6 +25,8 @@ SCHEMA_FILES = {
     io.RUN_SCHEMA: "usvdmpc.run-2.schema.json",
     io.SUMMARY_SCHEMA: "usvdmpc.summary-2.schema.json",
     io.TRIAL_SCHEMA: "usvdmpc.trial-2.schema.json",
+    io.SEARCH_SCHEMA: "usvdmpc.search-1.schema.json",
+    io.SEARCH_HISTORY_SCHEMA: "usvdmpc.search_history-1.schema.json",
 }
 
 
@@ -76,15 +79,15 @@ def validate_file(path, checkers):
     stripped = text.lstrip()
     if path.endswith(".jsonl") or (stripped and "\n" in stripped.strip() and stripped.startswith("{") and
                                    _one_object_per_line(stripped)):
-        n = 0
+        counts = {}
         for number, line in enumerate(text.splitlines(), start=1):
             if not line.strip():
                 continue
-            check(io._parse(line, path, number), f"{path}:{number}", checkers)
-            n += 1
-        if n == 0:
+            schema = check(io._parse(line, path, number), f"{path}:{number}", checkers)
+            counts[schema] = counts.get(schema, 0) + 1
+        if not counts:
             raise io.InputError(f"{path}: no lines")
-        return f"{path}: {n} valid {io.TRIAL_SCHEMA} lines"
+        return f"{path}: " + ", ".join(f"{n} valid {schema} lines" for schema, n in counts.items())
     schema = check(io._parse(text, path), path, checkers)
     return f"{path}: valid {schema}"
 
