@@ -4,6 +4,8 @@
 // line, and the best score against evaluations.
 #include <chrono>
 #include <cstdio>
+#include <optional>
+#include <stdexcept>
 
 #include "common.h"
 #include "usvdmpc/run_output.h"
@@ -14,7 +16,8 @@
 namespace usvdmpc::cli {
 
 const char* const kSearchUsage =
-    "usage: usvdmpc search SEARCH.json --out RESULT.json [--threads N] [--no-progress]\n"
+    "usage: usvdmpc search SEARCH.json --out RESULT.json [--set PATH=VALUE]... [--seed N]\n"
+    "                      [--threads N] [--no-progress]\n"
     "  Searches the search file's box of scenario values for the point that drives its\n"
     "  objective (a robustness score: margin, stealth_margin, detection_delay; minimized\n"
     "  or maximized) to the extreme, with NLopt (a global method racing the combinations\n"
@@ -23,11 +26,15 @@ const char* const kSearchUsage =
     "  (the worst case as a scenario file), RESULT.worst_trial.jsonl (its trials line:\n"
     "  usvdmpc run --replay RESULT.worst_trial.jsonl:1 reproduces its score) and\n"
     "  RESULT.history.jsonl (every evaluation with the best score so far, both methods).\n"
+    "  --set changes the base scenario (pv.detector=cusum), --seed N the search's seed\n"
+    "  (NLopt, random search and the trials' gusts and noise); the result records both.\n"
     "  The result does not depend on --threads (default: all cores).\n";
 
 int Search(const std::vector<std::string>& args) {
   std::string search_file, out;
   SearchRunOptions options;
+  std::vector<std::string> sets;
+  std::optional<uint64_t> seed;
   bool progress = true;
   for (size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
@@ -39,6 +46,19 @@ int Search(const std::vector<std::string>& args) {
       const long long threads = PositiveFlag(a, FlagValue(args, &i));
       if (threads > 1024) throw UsageError("--threads is at most 1024");
       options.threads = static_cast<int>(threads);
+    } else if (a == "--set") {
+      sets.push_back(FlagValue(args, &i));
+    } else if (a == "--seed") {
+      const std::string v = FlagValue(args, &i);
+      try {
+        size_t used = 0;
+        // stoull would take "-1" as 2^64 - 1.
+        if (v.empty() || v[0] < '0' || v[0] > '9') throw std::invalid_argument(v);
+        seed = std::stoull(v, &used);
+        if (used != v.size()) throw std::invalid_argument(v);
+      } catch (const std::exception&) {
+        throw UsageError("--seed takes a non-negative integer below 2^64, not '" + v + "'");
+      }
     } else if (a == "--no-progress") {
       progress = false;
     } else if (!a.empty() && a[0] == '-') {
@@ -52,7 +72,11 @@ int Search(const std::vector<std::string>& args) {
   if (search_file.empty()) throw UsageError("search needs a search file");
   if (out.empty()) throw UsageError("search needs --out FILE");
   if (out == "-") throw UsageError("--out needs a file name: the worst case is written beside it");
-  const SearchSpec spec = LoadSearch(search_file);
+  SearchSpec spec = LoadSearch(search_file, sets);
+  if (seed) {
+    spec.seed = *seed;
+    spec.seed_overridden = true;
+  }
   ValidateSearch(spec);
   const SearchFiles files = SearchFilesFor(out);
   std::vector<std::string> inputs = {search_file};

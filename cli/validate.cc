@@ -11,10 +11,9 @@ namespace usvdmpc::cli {
 
 const char* const kValidateUsage =
     "usage: usvdmpc validate FILE.json\n"
-    "  Checks a scenario, a sweep (every cell, every draw at its bounds) or a search file\n"
-    "  (every box key at its bounds and choices) and\n"
-    "  prints what it describes. Exit 0 when valid, 2 with the file, the JSON path and\n"
-    "  the reason when not.\n";
+    "  Checks a scenario, a sweep (every cell, every draw at its bounds) or a search\n"
+    "  file (every box key at its bounds and choices) and prints what it describes.\n"
+    "  Exit 0 when valid, 2 with the file, the JSON path and the reason when not.\n";
 
 int Validate(const std::vector<std::string>& args) {
   for (const std::string& a : args) {

@@ -64,8 +64,8 @@ constexpr double kPenalty = 1e10;
 
 class SearchParser {
  public:
-  SearchParser(std::string source, std::string base_dir)
-      : source_(std::move(source)), base_dir_(std::move(base_dir)) {}
+  SearchParser(std::string source, std::string base_dir, std::vector<std::string> sets)
+      : source_(std::move(source)), base_dir_(std::move(base_dir)), sets_(std::move(sets)) {}
 
   SearchSpec Parse(const ordered_json& doc) {
     if (!doc.is_object()) Fail("", "a search must be a JSON object");
@@ -87,6 +87,11 @@ class SearchParser {
     if (doc.contains("description")) spec.description = String(doc["description"], "description");
     spec.seed = Seed(doc["seed"]);
     ParseBaseScenario(doc["scenario"], source_, base_dir_, &spec.base, &spec.base_source);
+    for (const std::string& set : sets_) {
+      const auto [path, value] = ParseSetArgument(set);
+      SetScenarioPath(&spec.base, path, value, "--set");
+    }
+    spec.sets = sets_;
     ParseBox(doc["box"], &spec);
     ParseObjective(doc["objective"], &spec.objective);
     spec.budget = IntegerIn(doc["budget"], "budget", 1, kMaxSearchBudget);
@@ -249,6 +254,7 @@ class SearchParser {
   }
 
   std::string source_, base_dir_;
+  std::vector<std::string> sets_;
 };
 
 // --- Points ------------------------------------------------------------------
@@ -859,11 +865,11 @@ bool LooksLikeSearch(const json& doc) {
 }
 
 SearchSpec SearchFromJson(const ordered_json& doc, const std::string& source,
-                          const std::string& base_dir) {
-  return SearchParser(source, base_dir).Parse(doc);
+                          const std::string& base_dir, const std::vector<std::string>& sets) {
+  return SearchParser(source, base_dir, sets).Parse(doc);
 }
 
-SearchSpec LoadSearch(const std::string& file) {
+SearchSpec LoadSearch(const std::string& file, const std::vector<std::string>& sets) {
   // ReadJsonFile reports missing files, syntax errors and duplicate keys; the
   // second parse keeps the box's key order.
   ReadJsonFile(file);
@@ -871,7 +877,7 @@ SearchSpec LoadSearch(const std::string& file) {
   const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   const ordered_json doc = ordered_json::parse(text);
   const std::filesystem::path path = std::filesystem::absolute(file).lexically_normal();
-  SearchSpec spec = SearchFromJson(doc, file, path.parent_path().string());
+  SearchSpec spec = SearchFromJson(doc, file, path.parent_path().string(), sets);
   spec.file_path = path.string();
   return spec;
 }
@@ -908,14 +914,33 @@ void ValidateSearch(const SearchSpec& spec) {
       typical.push_back(d.choices.front());
     }
   }
+  // The box key that wrote at or above a scenario path, if any.
+  const auto covering = [&](const std::string& scenario_path) -> const DrawSpec* {
+    for (const DrawSpec& d : spec.box) {
+      if (scenario_path.compare(0, d.path.size(), d.path) == 0 &&
+          (scenario_path.size() == d.path.size() || scenario_path[d.path.size()] == '.' ||
+           scenario_path[d.path.size()] == '[')) {
+        return &d;
+      }
+    }
+    return nullptr;
+  };
+  std::string with_sets;
+  for (const std::string& set : spec.sets) with_sets += (with_sets.empty() ? " (after --set " : ", ") + set;
+  if (!with_sets.empty()) with_sets += ")";
   const auto check = [&](const std::vector<json>& values, const std::string& location,
                          const std::string& what) {
     try {
       ScenarioFromJson(SearchPointDocument(spec, values), "scenario");
     } catch (const InputError& e) {
-      throw InputError(spec.source, location,
-                       what + " makes the scenario invalid: " +
-                           (e.json_path().empty() ? "" : e.json_path() + ": ") + e.message());
+      const std::string problem = (e.json_path().empty() ? "" : e.json_path() + ": ") + e.message();
+      // A problem outside every box key is the base scenario's, whatever
+      // value the box takes.
+      if (!e.json_path().empty() && !covering(e.json_path())) {
+        throw InputError(spec.source, "scenario", "the base scenario" + with_sets +
+                                                      " is invalid: " + problem);
+      }
+      throw InputError(spec.source, location, what + " makes the scenario invalid: " + problem);
     }
   };
   check(typical, "box", "the box at its midpoints");
@@ -1080,6 +1105,9 @@ json SearchResultJson(const SearchSpec& spec, const SearchResult& result, const 
             {"wall_seconds", Number(wall_seconds)},
             {"seed", spec.seed}}},
           {"search", spec.as_given},
+          {"overrides",
+           {{"set", spec.sets}, {"seed", spec.seed_overridden ? json(spec.seed) : json(nullptr)}}},
+          {"base_scenario", spec.base},
           {"objective",
            {{"score", ToString(spec.objective.score)},
             {"sense", ToString(spec.objective.sense)},

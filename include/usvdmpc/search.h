@@ -93,6 +93,10 @@ struct SearchSpec {
   int replications = 1;  // R
   uint64_t seed = 0;
   OptimizerSpec optimizer;
+  // Command-line overrides (usvdmpc search --set, --seed), echoed in the
+  // result beside the file as given.
+  std::vector<std::string> sets;  // PATH=VALUE, applied to the base scenario
+  bool seed_overridden = false;
 
   long long points() const { return budget / replications; }
   // Number of arms: the product of the choice keys' sizes (1 without one).
@@ -104,12 +108,15 @@ struct SearchSpec {
 bool LooksLikeSearch(const nlohmann::json& doc);
 
 // Parses and checks the search's structure; `ordered` keeps the box's key
-// order (coordinates and random substreams). Throws InputError naming the
-// JSON path: box["faults[0].start"].uniform_int[1], objective.score, …
+// order (coordinates and random substreams). `sets` (PATH=VALUE) change the
+// base scenario before the box is read (so {"choice": "edges"} sees their
+// topology). Throws InputError naming the JSON path:
+// box["faults[0].start"].uniform_int[1], objective.score, …
 SearchSpec SearchFromJson(const nlohmann::ordered_json& doc,
                           const std::string& source,
-                          const std::string& base_dir);
-SearchSpec LoadSearch(const std::string& file);
+                          const std::string& base_dir,
+                          const std::vector<std::string>& sets = {});
+SearchSpec LoadSearch(const std::string& file, const std::vector<std::string>& sets = {});
 
 // Checks the base scenario with every box key at each of its bounds and
 // choices, the others at their midpoints (as ValidateSweep), so that a search
