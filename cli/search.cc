@@ -2,6 +2,8 @@
 // robustness score, by NLopt (global, then local) and by random search at the
 // same budget; the result, the worst case as a scenario file and a trials
 // line, and the best score against evaluations.
+#include "usvdmpc/search.h"
+
 #include <chrono>
 #include <cstdio>
 #include <optional>
@@ -10,7 +12,6 @@
 #include "common.h"
 #include "usvdmpc/run_output.h"
 #include "usvdmpc/scenario_io.h"
-#include "usvdmpc/search.h"
 #include "usvdmpc/simulation.h"
 
 namespace usvdmpc::cli {

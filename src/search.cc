@@ -32,8 +32,9 @@ using nlohmann::ordered_json;
 
 namespace {
 
-const char* const kSearchKeys[] = {"scenario",     "box",  "objective", "budget",     "replications",
-                                   "seed",         "optimizer", "name", "description"};
+const char* const kSearchKeys[] = {"scenario",  "box",          "objective",
+                                   "budget",    "replications", "seed",
+                                   "optimizer", "name",         "description"};
 
 // box["faults[0].start"]: the scenario path is quoted because it has dots itself.
 std::string BoxKey(const std::string& path) { return "box[" + json(path).dump() + "]"; }
@@ -41,7 +42,9 @@ std::string Index(const std::string& path, size_t i) {
   return path + "[" + std::to_string(i) + "]";
 }
 
-bool IsChoice(const DrawSpec& d) { return d.kind == DrawKind::kChoice || d.kind == DrawKind::kEdges; }
+bool IsChoice(const DrawSpec& d) {
+  return d.kind == DrawKind::kChoice || d.kind == DrawKind::kEdges;
+}
 
 const char* DrawName(const DrawSpec& d) {
   switch (d.kind) {
@@ -134,7 +137,9 @@ class SearchParser {
     Fail("seed", "must be a non-negative integer (64-bit), got " + v.dump());
   }
 
-  long long IntegerIn(const ordered_json& v, const std::string& path, long long lo,
+  long long IntegerIn(const ordered_json& v,
+                      const std::string& path,
+                      long long lo,
                       long long hi) const {
     if (!v.is_number_integer() || (v.is_number_unsigned() && v.get<uint64_t>() > uint64_t(hi)) ||
         v.get<int64_t>() < lo || v.get<int64_t>() > hi) {
@@ -144,8 +149,8 @@ class SearchParser {
     return v.get<int64_t>();
   }
 
-  double NumberIn(const ordered_json& v, const std::string& path, double lo, double hi,
-                  bool open_lo) const {
+  double NumberIn(
+      const ordered_json& v, const std::string& path, double lo, double hi, bool open_lo) const {
     if (!v.is_number() || !std::isfinite(v.get<double>()) ||
         (open_lo ? !(v.get<double>() > lo) : !(v.get<double>() >= lo)) || v.get<double>() > hi) {
       char range[96];
@@ -157,8 +162,9 @@ class SearchParser {
 
   void ParseBox(const ordered_json& v, SearchSpec* spec) const {
     if (!v.is_object() || v.empty()) {
-      Fail("box", "must be a non-empty object: scenario path -> {\"uniform\": [a, b]}, "
-                  "{\"uniform_int\": [a, b]}, {\"choice\": [...]} or {\"choice\": \"edges\"}");
+      Fail("box",
+           "must be a non-empty object: scenario path -> {\"uniform\": [a, b]}, "
+           "{\"uniform_int\": [a, b]}, {\"choice\": [...]} or {\"choice\": \"edges\"}");
     }
     for (const auto& item : v.items()) {
       const std::string location = BoxKey(item.key());
@@ -189,8 +195,9 @@ class SearchParser {
 
   void ParseObjective(const ordered_json& v, SearchObjective* objective) const {
     if (!v.is_object()) {
-      Fail("objective", "must be an object {\"score\": …, \"sense\": \"minimize\" | \"maximize\", "
-                        "\"aggregate\": \"mean\" | \"worst\"}");
+      Fail("objective",
+           "must be an object {\"score\": …, \"sense\": \"minimize\" | \"maximize\", "
+           "\"aggregate\": \"mean\" | \"worst\"}");
     }
     for (const auto& item : v.items()) {
       if (item.key() != "score" && item.key() != "sense" && item.key() != "aggregate") {
@@ -247,8 +254,9 @@ class SearchParser {
       } else if (k == "local_step") {
         o->local_step = NumberIn(item.value(), at, 0.0, 1.0, true);
       } else {
-        Fail(at, "unknown key (optimizer has global, local, global_fraction, local_arms, "
-                 "local_step)");
+        Fail(at,
+             "unknown key (optimizer has global, local, global_fraction, local_arms, "
+             "local_step)");
       }
     }
   }
@@ -284,12 +292,14 @@ json ValueAt(const DrawSpec& d, double u) {
   long double cell = std::floor(static_cast<long double>(u) * count);
   if (cell > count - 1.0L) cell = count - 1.0L;
   const long double x = static_cast<long double>(d.lo) + cell;
-  return static_cast<int64_t>(std::clamp(x, static_cast<long double>(d.lo),
-                                         static_cast<long double>(d.hi)));
+  return static_cast<int64_t>(
+      std::clamp(x, static_cast<long double>(d.lo), static_cast<long double>(d.hi)));
 }
 
 // The values of a point of `arm` at coordinates u (one per continuous key).
-std::vector<json> Decode(const SearchSpec& spec, const Coordinates& c, long long arm,
+std::vector<json> Decode(const SearchSpec& spec,
+                         const Coordinates& c,
+                         long long arm,
                          const std::vector<double>& u) {
   std::vector<json> values(spec.box.size());
   for (size_t k = 0; k < c.continuous.size(); ++k) {
@@ -317,7 +327,8 @@ long long ArmOf(const SearchSpec& spec, const Coordinates& c, const std::vector<
 }
 
 json ArmChoices(const SearchSpec& spec, const Coordinates& c, long long arm) {
-  const std::vector<json> values = Decode(spec, c, arm, std::vector<double>(c.continuous.size(), 0.0));
+  const std::vector<json> values =
+      Decode(spec, c, arm, std::vector<double>(c.continuous.size(), 0.0));
   json out = json::object();
   for (size_t k : c.choice) out[spec.box[k].path] = values[k];
   return out;
@@ -356,7 +367,9 @@ struct TrialOutcomeOfPoint {
 };
 
 // Replication r of a scenario: its score, or why there is none.
-TrialOutcomeOfPoint RunReplication(const SearchSpec& spec, const Scenario& scenario, int r,
+TrialOutcomeOfPoint RunReplication(const SearchSpec& spec,
+                                   const Scenario& scenario,
+                                   int r,
                                    WorkspacePool* pool) {
   TrialOutcomeOfPoint out;
   std::unique_ptr<TrialWorkspace> workspace = pool->Acquire();
@@ -387,7 +400,9 @@ double AggregateOf(const SearchObjective& o, const std::vector<double>& scores) 
 }
 
 // The scenario of a point, or the reason it has none.
-bool PointScenario(const SearchSpec& spec, const std::vector<json>& values, Scenario* scenario,
+bool PointScenario(const SearchSpec& spec,
+                   const std::vector<json>& values,
+                   Scenario* scenario,
                    std::string* error) {
   try {
     *scenario = ScenarioFromJson(SearchPointDocument(spec, values), spec.source);
@@ -399,7 +414,9 @@ bool PointScenario(const SearchSpec& spec, const std::vector<json>& values, Scen
 }
 
 // Evaluates one point on its R replications with `threads` threads.
-SearchEvaluation EvaluatePoint(const SearchSpec& spec, std::vector<json> values, int threads,
+SearchEvaluation EvaluatePoint(const SearchSpec& spec,
+                               std::vector<json> values,
+                               int threads,
                                WorkspacePool* pool) {
   SearchEvaluation ev;
   ev.values = std::move(values);
@@ -413,7 +430,8 @@ SearchEvaluation EvaluatePoint(const SearchSpec& spec, std::vector<json> values,
   std::vector<TrialOutcomeOfPoint> outcomes(static_cast<size_t>(R));
   const int used = std::max(1, std::min(threads, R));
 #pragma omp parallel for num_threads(used) schedule(dynamic, 1) if (used > 1)
-  for (int r = 0; r < R; ++r) outcomes[static_cast<size_t>(r)] = RunReplication(spec, scenario, r, pool);
+  for (int r = 0; r < R; ++r)
+    outcomes[static_cast<size_t>(r)] = RunReplication(spec, scenario, r, pool);
   for (const TrialOutcomeOfPoint& o : outcomes) {
     if (!o.ok && ev.valid) {
       ev.valid = false;
@@ -421,7 +439,8 @@ SearchEvaluation EvaluatePoint(const SearchSpec& spec, std::vector<json> values,
     }
     ev.scores.push_back(o.score);
   }
-  ev.value = ev.valid ? AggregateOf(spec.objective, ev.scores) : std::numeric_limits<double>::quiet_NaN();
+  ev.value =
+      ev.valid ? AggregateOf(spec.objective, ev.scores) : std::numeric_limits<double>::quiet_NaN();
   return ev;
 }
 
@@ -459,8 +478,13 @@ struct ArmState {
 // One NLopt run on one arm with a budget of distinct points.
 class ArmRun {
  public:
-  ArmRun(const SearchSpec& spec, const Coordinates& coords, ArmState* state, WorkspacePool* pool,
-         int threads, long long budget, std::string phase)
+  ArmRun(const SearchSpec& spec,
+         const Coordinates& coords,
+         ArmState* state,
+         WorkspacePool* pool,
+         int threads,
+         long long budget,
+         std::string phase)
       : spec_(spec),
         coords_(coords),
         state_(state),
@@ -516,9 +540,9 @@ class ArmRun {
     const long long cap = 20 * remaining_ + 50;
     nlopt_set_maxeval(opt, static_cast<int>(std::min<long long>(cap, 2'000'000'000)));
     callback_cap_ = callbacks_ + cap;
-    const bool local = std::find_if(std::begin(kLocalAlgorithms), std::end(kLocalAlgorithms),
-                                    [&](const char* a) { return algorithm == a; }) !=
-                       std::end(kLocalAlgorithms);
+    const bool local =
+        std::find_if(std::begin(kLocalAlgorithms), std::end(kLocalAlgorithms),
+                     [&](const char* a) { return algorithm == a; }) != std::end(kLocalAlgorithms);
     if (local) {
       nlopt_set_initial_step1(opt, initial_step);
       nlopt_set_xtol_abs1(opt, 1e-6);
@@ -573,7 +597,8 @@ uint64_t RunSeed(uint64_t seed, uint64_t phase, uint64_t round, uint64_t arm) {
 }
 
 // Appends a run's evaluations to the method's list, numbering them.
-void Append(std::vector<SearchEvaluation>* from, SearchMethodResult* method,
+void Append(std::vector<SearchEvaluation>* from,
+            SearchMethodResult* method,
             const SearchObjective& objective) {
   for (SearchEvaluation& ev : *from) {
     ev.index = static_cast<long long>(method->evaluations.size());
@@ -601,7 +626,9 @@ std::vector<long long> Rank(std::vector<long long> arms, const std::vector<ArmSt
   return arms;
 }
 
-SearchMethodResult RunOptimizer(const SearchSpec& spec, int threads, WorkspacePool* pool,
+SearchMethodResult RunOptimizer(const SearchSpec& spec,
+                                int threads,
+                                WorkspacePool* pool,
                                 bool progress) {
   SearchMethodResult method;
   const Coordinates coords = CoordinatesOf(spec);
@@ -614,9 +641,8 @@ SearchMethodResult RunOptimizer(const SearchSpec& spec, int threads, WorkspacePo
 
   // Global phase: successive halving over the arms. Without continuous keys
   // every arm is a single point: one round evaluates them all.
-  long long global = has_continuous ? std::max<long long>(
-                                          arms, std::llround(o.global_fraction * points))
-                                    : arms;
+  long long global =
+      has_continuous ? std::max<long long>(arms, std::llround(o.global_fraction * points)) : arms;
   global = std::min(global, points);
   int rounds = 1;
   while ((1LL << (rounds - 1)) < arms) ++rounds;  // ceil(log2 arms) + 1
@@ -642,9 +668,10 @@ SearchMethodResult RunOptimizer(const SearchSpec& spec, int threads, WorkspacePo
     }
     if (outer <= 1) {
       for (size_t i = 0; i < runs.size(); ++i) {
-        runs[i]->Optimise(o.global, RunSeed(spec.seed, 1, static_cast<uint64_t>(round),
-                                            static_cast<uint64_t>(alive[i])),
-                          0.0);
+        runs[i]->Optimise(
+            o.global,
+            RunSeed(spec.seed, 1, static_cast<uint64_t>(round), static_cast<uint64_t>(alive[i])),
+            0.0);
       }
     } else {
       std::exception_ptr error;
@@ -677,7 +704,7 @@ SearchMethodResult RunOptimizer(const SearchSpec& spec, int threads, WorkspacePo
            {"choices", ArmChoices(spec, coords, alive[i])},
            {"points", n},
            {"best", s.has_best ? json(spec.objective.sense == Sense::kMinimize ? s.best_minimised
-                                                                              : -s.best_minimised)
+                                                                               : -s.best_minimised)
                                : json(nullptr)}});
       Append(&runs[i]->new_evaluations(), &method, spec.objective);
     }
@@ -702,7 +729,8 @@ SearchMethodResult RunOptimizer(const SearchSpec& spec, int threads, WorkspacePo
     for (long long a = 0; a < arms; ++a) all[static_cast<size_t>(a)] = a;
     std::vector<long long> ranked = Rank(all, states);
     ranked.resize(static_cast<size_t>(std::min<long long>(o.local_arms, arms)));
-    while (!ranked.empty() && !states[static_cast<size_t>(ranked.back())].has_best) ranked.pop_back();
+    while (!ranked.empty() && !states[static_cast<size_t>(ranked.back())].has_best)
+      ranked.pop_back();
     double step = o.local_step;
     json passes = json::array();
     long long local_points = 0;
@@ -712,12 +740,14 @@ SearchMethodResult RunOptimizer(const SearchSpec& spec, int threads, WorkspacePo
       for (size_t i = 0; i < ranked.size() && used < points; ++i) {
         // The arms share what is left of the points; the last arm of the
         // last pass takes whatever remains.
-        const long long share = std::max<long long>(1, (points - used) / static_cast<long long>(ranked.size() - i));
+        const long long share =
+            std::max<long long>(1, (points - used) / static_cast<long long>(ranked.size() - i));
         ArmRun run(spec, coords, &states[static_cast<size_t>(ranked[i])], pool, threads, share,
                    "local");
-        run.Optimise(o.local, RunSeed(spec.seed, 2, static_cast<uint64_t>(pass),
-                                      static_cast<uint64_t>(ranked[i])),
-                     step);
+        run.Optimise(
+            o.local,
+            RunSeed(spec.seed, 2, static_cast<uint64_t>(pass), static_cast<uint64_t>(ranked[i])),
+            step);
         const long long n = static_cast<long long>(run.new_evaluations().size());
         method.callbacks += run.callbacks();
         method.cache_hits += run.cache_hits();
@@ -773,9 +803,9 @@ SearchMethodResult RunRandom(const SearchSpec& spec, int threads, WorkspacePool*
   std::vector<std::string> errors(static_cast<size_t>(n));
   std::vector<char> valid(static_cast<size_t>(n), 0);
   for (long long i = 0; i < n; ++i) {
-    valid[static_cast<size_t>(i)] = PointScenario(spec, chosen[static_cast<size_t>(i)],
-                                                  &scenarios[static_cast<size_t>(i)],
-                                                  &errors[static_cast<size_t>(i)]);
+    valid[static_cast<size_t>(i)] =
+        PointScenario(spec, chosen[static_cast<size_t>(i)], &scenarios[static_cast<size_t>(i)],
+                      &errors[static_cast<size_t>(i)]);
   }
   std::vector<TrialOutcomeOfPoint> outcomes(static_cast<size_t>(n * R));
   const int used = std::max(1, threads);
@@ -783,7 +813,8 @@ SearchMethodResult RunRandom(const SearchSpec& spec, int threads, WorkspacePool*
   for (long long t = 0; t < n * R; ++t) {
     const size_t i = static_cast<size_t>(t / R);
     if (!valid[i]) continue;
-    outcomes[static_cast<size_t>(t)] = RunReplication(spec, scenarios[i], static_cast<int>(t % R), pool);
+    outcomes[static_cast<size_t>(t)] =
+        RunReplication(spec, scenarios[i], static_cast<int>(t % R), pool);
   }
   std::vector<SearchEvaluation> evaluations;
   for (long long i = 0; i < n; ++i) {
@@ -816,12 +847,9 @@ json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 json EvaluationJson(const SearchSpec& spec, const SearchEvaluation& ev) {
   json scores = json::array();
   for (double s : ev.scores) scores.push_back(Number(s));
-  json out = {{"evaluation", ev.index},
-              {"phase", ev.phase},
-              {"arm", ev.arm},
-              {"point", SearchPointJson(spec, ev.values)},
-              {"valid", ev.valid},
-              {"score", Number(ev.value)},
+  json out = {{"evaluation", ev.index}, {"phase", ev.phase},
+              {"arm", ev.arm},          {"point", SearchPointJson(spec, ev.values)},
+              {"valid", ev.valid},      {"score", Number(ev.value)},
               {"scores", scores}};
   if (!ev.error.empty()) out["error"] = ev.error;
   return out;
@@ -864,8 +892,10 @@ bool LooksLikeSearch(const json& doc) {
   return false;
 }
 
-SearchSpec SearchFromJson(const ordered_json& doc, const std::string& source,
-                          const std::string& base_dir, const std::vector<std::string>& sets) {
+SearchSpec SearchFromJson(const ordered_json& doc,
+                          const std::string& source,
+                          const std::string& base_dir,
+                          const std::vector<std::string>& sets) {
   return SearchParser(source, base_dir, sets).Parse(doc);
 }
 
@@ -926,7 +956,8 @@ void ValidateSearch(const SearchSpec& spec) {
     return nullptr;
   };
   std::string with_sets;
-  for (const std::string& set : spec.sets) with_sets += (with_sets.empty() ? " (after --set " : ", ") + set;
+  for (const std::string& set : spec.sets)
+    with_sets += (with_sets.empty() ? " (after --set " : ", ") + set;
   if (!with_sets.empty()) with_sets += ")";
   const auto check = [&](const std::vector<json>& values, const std::string& location,
                          const std::string& what) {
@@ -937,8 +968,8 @@ void ValidateSearch(const SearchSpec& spec) {
       // A problem outside every box key is the base scenario's, whatever
       // value the box takes.
       if (!e.json_path().empty() && !covering(e.json_path())) {
-        throw InputError(spec.source, "scenario", "the base scenario" + with_sets +
-                                                      " is invalid: " + problem);
+        throw InputError(spec.source, "scenario",
+                         "the base scenario" + with_sets + " is invalid: " + problem);
       }
       throw InputError(spec.source, location, what + " makes the scenario invalid: " + problem);
     }
@@ -955,7 +986,8 @@ void ValidateSearch(const SearchSpec& spec) {
     } else if (d.kind == DrawKind::kChoice) {
       for (size_t k = 0; k < d.choices.size(); ++k) probes.emplace_back(d.choices[k], Index(at, k));
     } else {
-      for (const json& edge : d.choices) probes.emplace_back(edge, at + " (edge " + edge.dump() + ")");
+      for (const json& edge : d.choices)
+        probes.emplace_back(edge, at + " (edge " + edge.dump() + ")");
     }
     for (const auto& [value, location] : probes) {
       std::vector<json> values = typical;
@@ -991,14 +1023,13 @@ SearchResult RunSearch(const SearchSpec& spec, const SearchRunOptions& options) 
 
 WorstCase FindWorstCase(const SearchSpec& spec, const SearchResult& result) {
   WorstCase w;
-  const SearchEvaluation* opt = result.optimizer.best < 0
-                                    ? nullptr
-                                    : &result.optimizer.evaluations[static_cast<size_t>(
-                                          result.optimizer.best)];
-  const SearchEvaluation* rnd =
-      result.random.best < 0
+  const SearchEvaluation* opt =
+      result.optimizer.best < 0
           ? nullptr
-          : &result.random.evaluations[static_cast<size_t>(result.random.best)];
+          : &result.optimizer.evaluations[static_cast<size_t>(result.optimizer.best)];
+  const SearchEvaluation* rnd =
+      result.random.best < 0 ? nullptr
+                             : &result.random.evaluations[static_cast<size_t>(result.random.best)];
   if (opt && (!rnd || !SearchBetter(spec.objective, rnd->value, opt->value))) {
     w.method = "optimizer";
     w.evaluation = opt;
@@ -1017,7 +1048,8 @@ WorstCase FindWorstCase(const SearchSpec& spec, const SearchResult& result) {
   return w;
 }
 
-ordered_json SearchTrialLine(const SearchSpec& spec, const json& scenario_document,
+ordered_json SearchTrialLine(const SearchSpec& spec,
+                             const json& scenario_document,
                              const TrialRecord& record) {
   SweepSpec one;
   one.source = spec.source;
@@ -1045,8 +1077,11 @@ SearchFiles SearchFilesFor(const std::string& result_file) {
   return f;
 }
 
-json SearchResultJson(const SearchSpec& spec, const SearchResult& result, const SearchFiles& files,
-                      const WorstCaseReplay& replay, double wall_seconds) {
+json SearchResultJson(const SearchSpec& spec,
+                      const SearchResult& result,
+                      const SearchFiles& files,
+                      const WorstCaseReplay& replay,
+                      double wall_seconds) {
   const auto base_name = [](const std::string& f) {
     return std::filesystem::path(f).filename().string();
   };
@@ -1076,19 +1111,19 @@ json SearchResultJson(const SearchSpec& spec, const SearchResult& result, const 
   const WorstCase w = FindWorstCase(spec, result);
   json worst = nullptr;
   if (w.evaluation) {
-    worst = {{"method", w.method},
-             {"evaluation", w.evaluation->index},
-             {"score", Number(w.evaluation->value)},
-             {"point", SearchPointJson(spec, w.evaluation->values)},
-             {"replication", w.replication},
-             {"trial_score", Number(w.evaluation->scores[static_cast<size_t>(w.replication)])},
-             {"replayed_score", Number(replay.score)},
-             {"reproduced",
-              replay.score == w.evaluation->scores[static_cast<size_t>(w.replication)]},
-             {"seed", spec.seed},
-             {"scenario_file", base_name(files.scenario)},
-             {"trial_file", base_name(files.trial)},
-             {"metrics", TrialMetricsJson(replay.record.metrics)}};
+    worst = {
+        {"method", w.method},
+        {"evaluation", w.evaluation->index},
+        {"score", Number(w.evaluation->value)},
+        {"point", SearchPointJson(spec, w.evaluation->values)},
+        {"replication", w.replication},
+        {"trial_score", Number(w.evaluation->scores[static_cast<size_t>(w.replication)])},
+        {"replayed_score", Number(replay.score)},
+        {"reproduced", replay.score == w.evaluation->scores[static_cast<size_t>(w.replication)]},
+        {"seed", spec.seed},
+        {"scenario_file", base_name(files.scenario)},
+        {"trial_file", base_name(files.trial)},
+        {"metrics", TrialMetricsJson(replay.record.metrics)}};
   }
   int major = 0, minor = 0, bugfix = 0;
   nlopt_version(&major, &minor, &bugfix);
@@ -1154,7 +1189,8 @@ std::string SearchSummaryText(const json& r) {
   std::ostringstream text;
   char line[512];
   const json& o = r["objective"];
-  std::snprintf(line, sizeof line, "search: %s %s (%s of %d replication(s)); %lld trials per method\n",
+  std::snprintf(line, sizeof line,
+                "search: %s %s (%s of %d replication(s)); %lld trials per method\n",
                 o["sense"].get<std::string>().c_str(), o["score"].get<std::string>().c_str(),
                 o["aggregate"].get<std::string>().c_str(), o["replications"].get<int>(),
                 r["budget"]["trials"].get<long long>());
@@ -1163,12 +1199,12 @@ std::string SearchSummaryText(const json& r) {
     const json& m = r[name];
     std::string best = "no valid point";
     if (!m["best"].is_null()) {
-      best = "best " + (m["best"]["score"].is_null() ? std::string("null")
-                                                      : m["best"]["score"].dump()) +
+      best = "best " +
+             (m["best"]["score"].is_null() ? std::string("null") : m["best"]["score"].dump()) +
              " at " + m["best"]["point"].dump();
     }
-    std::snprintf(line, sizeof line, "  %-9s %lld points (%lld cached), %.1f s: %s\n",
-                  name, m["evaluations"].get<long long>(), m["cache_hits"].get<long long>(),
+    std::snprintf(line, sizeof line, "  %-9s %lld points (%lld cached), %.1f s: %s\n", name,
+                  m["evaluations"].get<long long>(), m["cache_hits"].get<long long>(),
                   m["wall_seconds"].is_null() ? 0.0 : m["wall_seconds"].get<double>(),
                   best.c_str());
     text << line;

@@ -1,10 +1,10 @@
 // The robustness scores (metrics.h RobustnessScores) on hand-made error
 // series and declarations where the right value is obvious, and their JSON
 // round trip.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <limits>
-
-#include <gtest/gtest.h>
 
 #include "usvdmpc/metrics.h"
 #include "usvdmpc/run_output.h"
@@ -48,7 +48,8 @@ TEST(ScoresTest, UndetectedFaultCostsItsWholeWindow) {
 
 TEST(ScoresTest, DetectionOnTheFirstMessageLeavesOnlyThePreFaultError) {
   // Declared at 10 (delay 0): the damage at 11-12 came after it.
-  const TrialMetrics m = ComputeTrialMetrics(OneFault(), Series({11, 12}, 0.5), {{10, 2, 4}}, false);
+  const TrialMetrics m =
+      ComputeTrialMetrics(OneFault(), Series({11, 12}, 0.5), {{10, 2, 4}}, false);
   EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.5);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.01);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 0.0);
@@ -87,7 +88,7 @@ TEST(ScoresTest, SeveralFaultsGiveTheWorstOfThem) {
   std::vector<double> e = Series({13}, 0.4);
   e[5] = 0.25;
   const TrialMetrics m = ComputeTrialMetrics(s, e, {{10, 2, 4}}, false);
-  EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.4);          // fault 0's window
+  EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.4);           // fault 0's window
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.25);  // fault 1, never seen
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 6.0);        // fault 1's |W|
 }
@@ -104,7 +105,8 @@ TEST(ScoresTest, WithoutAFaultTheyAreTheFaultFreeMargin) {
   Scenario late = OneFault();
   late.faults[0].start = 25;
   late.faults[0].end = 30;
-  EXPECT_DOUBLE_EQ(ComputeTrialMetrics(late, Series({15}, 0.3), {}, false).scores.margin, 0.1 - 0.3);
+  EXPECT_DOUBLE_EQ(ComputeTrialMetrics(late, Series({15}, 0.3), {}, false).scores.margin,
+                   0.1 - 0.3);
   // A run shorter than settle_within: its last step.
   Scenario short_run = s;
   short_run.steps = 3;

@@ -2,13 +2,14 @@
 // independent of the thread count, random search drawing what a sweep draws,
 // and the optimiser finding a known worst case at least as well as random
 // search on a cheap scenario.
-#include <cmath>
-#include <string>
+#include "usvdmpc/search.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <string>
+
 #include "usvdmpc/scenario_io.h"
-#include "usvdmpc/search.h"
 
 namespace usvdmpc {
 namespace {
@@ -64,7 +65,8 @@ TEST(SearchTest, ValidationNamesTheJsonPath) {
   EXPECT_EQ(ErrorPath(with(R"({"objective": {"aggregate": "median"}})")), "objective.aggregate");
   EXPECT_EQ(ErrorPath(with(R"({"objective": {"weight": 1}})")), "objective.weight");
   EXPECT_EQ(ErrorPath(with(R"({"optimizer": {"global": "annealing"}})")), "optimizer.global");
-  EXPECT_EQ(ErrorPath(with(R"({"optimizer": {"global_fraction": 0}})")), "optimizer.global_fraction");
+  EXPECT_EQ(ErrorPath(with(R"({"optimizer": {"global_fraction": 0}})")),
+            "optimizer.global_fraction");
   EXPECT_EQ(ErrorPath(with(R"({"optimizer": {"restarts": 3}})")), "optimizer.restarts");
   EXPECT_EQ(ErrorPath(with(R"({"box": {"faults[0].strat": {"uniform": [0, 1]}}})")),
             "box[\"faults[0].strat\"]");
@@ -152,8 +154,8 @@ TEST(SearchTest, SameSeedSameResultOnOneAndTwoThreads) {
   const SearchResult one = RunSearch(spec, {.threads = 1});
   const SearchResult two = RunSearch(spec, {.threads = 2});
   bool replications_differ = false;
-  for (const auto& [a, b] : {std::pair{&one.optimizer, &two.optimizer},
-                             std::pair{&one.random, &two.random}}) {
+  for (const auto& [a, b] :
+       {std::pair{&one.optimizer, &two.optimizer}, std::pair{&one.random, &two.random}}) {
     ASSERT_EQ(a->evaluations.size(), b->evaluations.size());
     EXPECT_EQ(a->best, b->best);
     for (size_t i = 0; i < a->evaluations.size(); ++i) {

@@ -36,10 +36,9 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "usvdmpc/accumulator.h"
 #include "usvdmpc/metrics.h"
@@ -85,8 +84,8 @@ struct SearchSpec {
   std::string file_path;    // its absolute path ("" for an inline one)
   nlohmann::json as_given;  // the document, echoed in the result
   std::string name, description;
-  nlohmann::json base;      // the base scenario document
-  std::string base_source;  // its file, or the search file for an inline base
+  nlohmann::json base;        // the base scenario document
+  std::string base_source;    // its file, or the search file for an inline base
   std::vector<DrawSpec> box;  // in file order (kinds: uniform, uniform_int, choice, edges)
   SearchObjective objective;
   long long budget = 0;  // trials per method
@@ -124,7 +123,8 @@ SearchSpec LoadSearch(const std::string& file, const std::vector<std::string>& s
 void ValidateSearch(const SearchSpec& spec);
 
 // The scenario document of a point (one value per box key, in box order).
-nlohmann::json SearchPointDocument(const SearchSpec& spec, const std::vector<nlohmann::json>& values);
+nlohmann::json SearchPointDocument(const SearchSpec& spec,
+                                   const std::vector<nlohmann::json>& values);
 
 // {"<box path>": value, …} of a point.
 nlohmann::json SearchPointJson(const SearchSpec& spec, const std::vector<nlohmann::json>& values);
@@ -144,7 +144,7 @@ struct SearchEvaluation {
 
 struct SearchMethodResult {
   std::vector<SearchEvaluation> evaluations;
-  long long best = -1;  // index into evaluations; -1: no valid one
+  long long best = -1;      // index into evaluations; -1: no valid one
   long long callbacks = 0;  // objective calls, cache hits included
   long long cache_hits = 0;
   double wall_seconds = 0.0;
@@ -158,7 +158,7 @@ struct SearchResult {
 };
 
 struct SearchRunOptions {
-  int threads = 0;  // 0: OpenMP's default
+  int threads = 0;        // 0: OpenMP's default
   bool progress = false;  // a line per phase on stderr
 };
 
@@ -188,10 +188,10 @@ nlohmann::ordered_json SearchTrialLine(const SearchSpec& spec,
 
 // The files written beside the result.
 struct SearchFiles {
-  std::string result;         // --out
-  std::string scenario;       // the worst case as a scenario file
-  std::string trial;          // its trials line (run --replay FILE:1)
-  std::string history;        // best score against evaluations (JSONL)
+  std::string result;    // --out
+  std::string scenario;  // the worst case as a scenario file
+  std::string trial;     // its trials line (run --replay FILE:1)
+  std::string history;   // best score against evaluations (JSONL)
 };
 // RESULT.json -> RESULT.worst.json, RESULT.worst_trial.jsonl, RESULT.history.jsonl.
 SearchFiles SearchFilesFor(const std::string& result_file);
