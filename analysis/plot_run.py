@@ -101,7 +101,7 @@ def plot_trajectory(run, out_dir, tag, marker_every=14):
             receivers.setdefault(r, []).append((start, end, i))
     for k, vid in enumerate(ids):
         xy = poses[:, k, :2]
-        ax.plot(xy[:, 0], xy[:, 1], color=colors[k], linewidth=1.4, label=io.vessel_name(vid), zorder=3)
+        ax.plot(xy[:, 0], xy[:, 1], color=colors[k], linewidth=1.4, label=io.vessel_label(vid, len(ids)), zorder=3)
         m = [t for t in instants if t < steps]
         ax.scatter(xy[m, 0], xy[m, 1], color=colors[k], s=22, zorder=4, edgecolor="black", linewidth=0.4)
         for start, end, i in receivers.get(vid, []):
@@ -135,14 +135,15 @@ def plot_trajectory(run, out_dir, tag, marker_every=14):
         ax2.scatter(along[-1, k], cross[-1, k], color=colors[k], s=30, zorder=5)
         ax2.scatter(offsets[k, 0], offsets[k, 1], marker="s", facecolor="none", edgecolor="black",
                     s=110, linewidth=0.9, zorder=2)
-        ax2.annotate(str(vid), xy=(offsets[k, 0], offsets[k, 1]), xytext=(7, 5),
-                     textcoords="offset points", fontsize=8)
+        if len(ids) <= 2 * io.MANY_VESSELS or k % max(1, len(ids) // 12) == 0:
+            ax2.annotate(str(vid), xy=(offsets[k, 0], offsets[k, 1]), xytext=(7, 5),
+                         textcoords="offset points", fontsize=8)
     ax2.scatter([], [], marker="s", facecolor="none", edgecolor="black", s=60, label="formation slot")
     ax2.scatter([], [], facecolor="white", edgecolor="0.3", s=30, label="t = 0")
     ax2.scatter([], [], color="0.3", s=25, label=f"t = {steps - 1}")
     ax2.set_aspect("equal", adjustable="datalim")
     ax2.set_xlabel(f"along-track position relative to the reference point ({io.unit()})")
-    ax2.set_ylabel("cross-track (L, left +)")
+    ax2.set_ylabel(f"cross-track ({io.unit()}, left +)")
     ax2.set_title("Path frame: convergence onto the slots")
 
     axt = fig.add_subplot(gs[:, 1])
@@ -153,6 +154,8 @@ def plot_trajectory(run, out_dir, tag, marker_every=14):
                bbox_to_anchor=(0.04, 1.0))
     axt.text(0.04, 0.5, _metrics_text(run), va="top", ha="left", family="monospace", fontsize=7.5,
              transform=axt.transAxes)
+    # A large fleet: the vessels' colours as a bar in the side column.
+    io.vessel_colorbar(fig, None, len(ids), cax=axt.inset_axes([0.06, 0.02, 0.07, 0.2]))
     fig.suptitle(f"Formation trajectories — {_title_tag(run)}")
     fig.subplots_adjust(left=0.06, right=0.99, top=0.91, bottom=0.07)
     path = io.save(fig, out_dir, f"trajectory_{tag}.png")
@@ -299,12 +302,12 @@ def plot_formation_error(run, out_dir, tag):
         a = fig.add_subplot(gs[1, c])
         io.shade_faults(a, run, label=False)
         for k, vid in enumerate(ids):
-            a.plot(t, values[:, k], color=colors[k], linewidth=1.1, label=io.vessel_name(vid))
+            a.plot(t, values[:, k], color=colors[k], linewidth=1.1, label=io.vessel_label(vid, len(ids)))
         a.axhline(0, color="black", linewidth=0.6)
         a.set_xlim(-0.5, steps - 0.5)
         a.set_xlabel("step t")
         a.set_ylabel(label)
-        if c == 2:
+        if c == 2 and not io.vessel_colorbar(fig, a, len(ids)):
             a.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7.5, borderaxespad=0)
     fig.suptitle(f"Formation error against step — {_title_tag(run)}")
     fig.subplots_adjust(left=0.07, right=0.8, top=0.91, bottom=0.08)
@@ -351,7 +354,7 @@ def _per_vessel_panels(run, key, width, names, units, bounds, title, desired=Non
         a = axes[c]
         io.shade_faults(a, run, label=(c == 0))
         for k, vid in enumerate(ids):
-            a.plot(t, data[:, k, c], color=colors[k], linewidth=1.2, label=io.vessel_name(vid))
+            a.plot(t, data[:, k, c], color=colors[k], linewidth=1.2, label=io.vessel_label(vid, len(ids)))
             if overlay is not None:
                 a.plot(t, overlay[:, k, c], color=colors[k], linewidth=0.8, linestyle=":")
         if desired is not None and desired[c] is not None:
@@ -364,7 +367,11 @@ def _per_vessel_panels(run, key, width, names, units, bounds, title, desired=Non
         axes[0].plot([], [], color="0.3", linestyle=":", linewidth=0.8, label="upper-layer command")
     axes[-1].set_xlabel("step t")
     axes[-1].set_xlim(-0.5, steps - 0.5)
-    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7.5, borderaxespad=0)
+    if io.vessel_colorbar(fig, list(axes), data.shape[1]):
+        if axes[0].get_legend_handles_labels()[0]:
+            axes[0].legend(loc="upper right", fontsize=7)
+    else:
+        axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7.5, borderaxespad=0)
     fig.suptitle(title)
     fig.subplots_adjust(left=0.09, right=0.8, top=0.92, bottom=0.07, hspace=0.18)
     return fig, data

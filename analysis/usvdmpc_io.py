@@ -856,10 +856,42 @@ def save(fig, out_dir, name):
     return path
 
 
+# Up to this many vessels each gets a colour of its own and a legend entry;
+# a larger fleet is drawn with a colour map over the vessel id and a colour
+# bar, so that nothing repeats and no legend covers the data.
+MANY_VESSELS = 10
+
+
 def vessel_colors(n):
     plt = pyplot()
-    cmap = plt.get_cmap("tab10")
-    return [cmap(i % 10) for i in range(n)]
+    if n <= MANY_VESSELS:
+        cmap = plt.get_cmap("tab10")
+        return [cmap(i % 10) for i in range(n)]
+    cmap = plt.get_cmap("viridis")
+    return [cmap(0.92 * i / max(n - 1, 1)) for i in range(n)]
+
+
+def vessel_label(vessel_id, n):
+    """A legend label for a vessel's line, or None in a large fleet (the colour bar names it)."""
+    return vessel_name(vessel_id) if n <= MANY_VESSELS else None
+
+
+def vessel_colorbar(fig, axes, n, cax=None):
+    """A colour bar of vessel ids beside `axes` (or in `cax`) when the fleet is large; False
+    otherwise."""
+    if n <= MANY_VESSELS:
+        return False
+    plt = pyplot()
+    import matplotlib as mpl
+    norm = mpl.colors.Normalize(vmin=1, vmax=1 + (n - 1) / 0.92)
+    mappable = mpl.cm.ScalarMappable(norm=norm, cmap=plt.get_cmap("viridis"))
+    if cax is not None:
+        bar = fig.colorbar(mappable, cax=cax)
+    else:
+        bar = fig.colorbar(mappable, ax=axes, fraction=0.03, pad=0.01)
+    bar.set_label(f"vessel id (1 = leader, {n} vessels)")
+    bar.set_ticks([1] + [t for t in range(5, n + 1, 5)])
+    return True
 
 
 def vessel_name(vessel_id):
