@@ -21,6 +21,7 @@ UpperLayerProblem RandomUpperProblem(const UpperLayerOptions& o, int neighbours,
   p.z0 = Eigen::Vector3d(off(*g), 8.0 + off(*g), ang(*g));
   p.v_des = Eigen::Vector3d(1.0, 0.0, 0.0);
   p.d_hat = Eigen::Vector2d(small(*g), small(*g)) * 0.3;
+  p.u_prev = Eigen::Vector3d(0.8 + small(*g), small(*g), small(*g));
   const Eigen::Vector2d start(off(*g), 8.0 + off(*g));
   for (int k = 0; k <= o.np; ++k) {
     p.z_des.emplace_back(start.x() + o.dt_s * k, start.y(), 0.0);
@@ -55,10 +56,16 @@ class UpperOptimum : public ::testing::TestWithParam<int> {};
 TEST_P(UpperOptimum, CeresReachesTheReferenceOptimum) {
   std::mt19937 g(1234 + GetParam());
   UpperLayerOptions o;
-  // Odd seeds get tight bounds, so that some inputs end on a bound.
+  // Odd seeds get tight bounds, so that some inputs end on a bound; seeds 2
+  // and 3 the rate term (upper.rate) and a sway held at zero (a zero-width
+  // bound), as CyberShip II has them.
   if (GetParam() % 2 == 1) {
     o.input_min = Eigen::Vector3d(0.2, -0.3, -0.25);
     o.input_max = Eigen::Vector3d(1.2, 0.3, 0.25);
+  }
+  if (GetParam() >= 2) {
+    o.rate = Eigen::Vector3d(5.0, 0.0, 20.0);
+    o.input_min.y() = o.input_max.y() = 0.0;
   }
   UpperLayerSolver ceres_solver(o);
   UpperReferenceSolver reference(o);

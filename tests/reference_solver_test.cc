@@ -218,6 +218,50 @@ TEST(ReferenceSolverTest, UpperJacobianMatchesCentralDifferences) {
   }
 }
 
+// The same with the input-rate term W_D on: its Nc rows (u(0) - u_prev first)
+// are part of the stacked residual, of the gradient and of the cost.
+TEST(ReferenceSolverTest, UpperJacobianWithRateTermMatchesCentralDifferences) {
+  std::mt19937 rng(12);
+  for (int trial = 0; trial < 20; ++trial) {
+    UpperLayerOptions o = RandomUpperOptions(&rng, 4 + trial % 4, 1 + trial % 4);
+    o.frozen_heading = trial % 2 == 1;
+    // One axis unweighted in a third of the instances (as CS2's sway).
+    o.rate = Vector3d(Uniform(&rng, 1, 20), trial % 3 == 0 ? 0.0 : Uniform(&rng, 1, 20),
+                      Uniform(&rng, 1, 20));
+    UpperLayerProblem p = RandomUpperProblem(o, &rng, trial % 3, trial % 2 == 0);
+    p.u_prev = p.v_des + RandomVector3(&rng, 0.5);
+    VectorXd r;
+    MatrixXd jac;
+    UpperReferenceResiduals(o, p, p.warm_start, &r, &jac);
+    const int terms = 1 + (p.use_assumed ? 1 : 0) + static_cast<int>(p.neighbours.size());
+    ASSERT_EQ(r.size(), 3 * o.np * (1 + terms) + 3 + 3 * o.nc);
+    ASSERT_EQ(r.size(), UpperResidualCount(o.np, o.nc, p.use_assumed,
+                                           static_cast<int>(p.neighbours.size()), true));
+    const MatrixXd numeric = CentralDifferenceJacobian(
+        [&](const VectorXd& xx) {
+          VectorXd rr;
+          UpperReferenceResiduals(o, p, Unpack<Vector3d>(xx), &rr, nullptr);
+          return rr;
+        },
+        Pack(p.warm_start), kFdStep);
+    SCOPED_TRACE(testing::Message() << "trial " << trial);
+    ExpectJacobianNear(jac, numeric);
+    const VectorXd g = UpperGradient(o, p, p.warm_start);
+    EXPECT_LT((g - 2.0 * jac.transpose() * r).norm(), 1e-10 * (1.0 + g.norm()));
+    EXPECT_NEAR(r.squaredNorm(), UpperReferenceCost(o, p, p.warm_start),
+                1e-12 * (1.0 + r.squaredNorm()));
+    // Inputs all equal to u_prev cost nothing extra; shifting all of them by
+    // d on surge costs exactly W_D(0) d^2 extra (only u(0) - u_prev differs).
+    UpperLayerOptions no_rate = o;
+    no_rate.rate.setZero();
+    const std::vector<Vector3d> held(o.nc, p.u_prev);
+    const std::vector<Vector3d> shifted(o.nc, p.u_prev + Vector3d(0.1, 0, 0));
+    EXPECT_NEAR(UpperReferenceCost(o, p, held), UpperReferenceCost(no_rate, p, held), 1e-12);
+    EXPECT_NEAR(UpperReferenceCost(o, p, shifted) - UpperReferenceCost(no_rate, p, shifted),
+                o.rate(0) * 0.01, 1e-9);
+  }
+}
+
 // The exact Hessians behind the Newton steps (Gauss-Newton part plus the
 // adjoint second-order term) against central differences of the analytic
 // gradients, same step and tolerance scaled by the gradient's size.
