@@ -201,5 +201,46 @@ TEST(ModelErrorTest, PerturbationsScaleTheirCoefficientsAndTheControllerUsesThem
   }
 }
 
+// The CyberShip II scenarios' claims (README, "CyberShip II in closed loop"):
+// in the dynamic plant, Algorithm 1 converges from starts about 0.45 m off
+// the slots, raises no false alarm, declares each biased link at its first
+// corrupted message and keeps E in band through both faults; Algorithms 3
+// and 2 lose the formation to the same faults and do not recover.
+TEST(CyberShip2Test, AlgorithmOneKeepsTheFormationWhereTwoAndThreeDoNot) {
+  const json doc = ReadJsonFile(USVDMPC_SOURCE_DIR "/experiments/cybership2_faults.json");
+  TrialWorkspace ws;
+  TrialOptions options;
+  options.record_trace = false;
+  const Scenario pv = ScenarioFromJson(doc, "cybership2_faults.json");
+  ASSERT_EQ(pv.length_unit, "m");
+  const TrialResult r = RunTrial(pv, options, &ws);
+  const TrialMetrics& m = r.metrics;
+  EXPECT_GT(r.formation_error[0], pv.success.tolerance);  // a real convergence
+  ASSERT_TRUE(m.converged_step.has_value());
+  EXPECT_LE(*m.converged_step, pv.success.settle_within);
+  EXPECT_EQ(m.false_alarms, 0);
+  EXPECT_EQ(m.isolated_vessels, 0);
+  ASSERT_EQ(m.faults.size(), 2u);
+  for (const FaultMetrics& f : m.faults) {
+    EXPECT_TRUE(f.detected);
+    EXPECT_EQ(f.detection_delay, 0);
+    EXPECT_FALSE(f.onset.has_value());
+    EXPECT_LE(f.peak_formation_error, pv.success.tolerance);
+  }
+  EXPECT_TRUE(m.success);
+  EXPECT_EQ(r.upper.failures + r.lower.failures, 0);
+  for (const char* algorithm : {"dmpc_no_pv", "decentralized"}) {
+    json other = doc;
+    other["algorithm"] = algorithm;
+    const TrialResult o = RunTrial(ScenarioFromJson(other, "t.json"), options, &ws);
+    SCOPED_TRACE(algorithm);
+    EXPECT_FALSE(o.metrics.success);
+    ASSERT_EQ(o.metrics.faults.size(), 2u);
+    EXPECT_TRUE(o.metrics.faults[0].onset.has_value());
+    EXPECT_FALSE(o.metrics.faults[1].recovery_steps.has_value());
+    EXPECT_GT(*o.metrics.peak_formation_error, 3 * pv.success.tolerance);
+  }
+}
+
 }  // namespace
 }  // namespace usvdmpc
