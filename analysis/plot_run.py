@@ -154,8 +154,9 @@ def plot_trajectory(run, out_dir, tag, marker_every=14):
                bbox_to_anchor=(0.04, 1.0))
     axt.text(0.04, 0.5, _metrics_text(run), va="top", ha="left", family="monospace", fontsize=7.5,
              transform=axt.transAxes)
-    # A large fleet: the vessels' colours as a bar in the side column.
-    io.vessel_colorbar(fig, None, len(ids), cax=axt.inset_axes([0.06, 0.02, 0.07, 0.2]))
+    # A large fleet: the vessels' colours as a bar beside the path-frame plot
+    # (the side column's legend and metrics text grow with the faults).
+    io.vessel_colorbar(fig, ax2, len(ids))
     fig.suptitle(f"Formation trajectories — {_title_tag(run)}")
     fig.subplots_adjust(left=0.06, right=0.99, top=0.91, bottom=0.07)
     path = io.save(fig, out_dir, f"trajectory_{tag}.png")
