@@ -56,7 +56,7 @@ def _check_reference(run, poses):
     ok = np.isfinite(mine) & np.isfinite(theirs)
     if ok.any() and np.max(np.abs(mine[ok] - theirs[ok])) > 1e-6 * max(1.0, np.max(theirs[ok])):
         io.warn(f"{run['_path']}: formation error recomputed from scenario.reference differs from "
-                f"formation_error[] by {np.max(np.abs(mine[ok] - theirs[ok])):.3g} L; the path-frame "
+                f"formation_error[] by {np.max(np.abs(mine[ok] - theirs[ok])):.3g} {io.unit()}; the path-frame "
                 f"panels assume a straight constant-speed reference")
 
 
@@ -206,7 +206,7 @@ def _facts(run):
         elif f.get("detected") is False:
             text += "not detected, "
         if window:
-            text += f"largest E in its window {io.fmt(max(window))} L, "
+            text += f"largest E in its window {io.fmt(max(window))} {io.unit()}, "
         rec = f.get("recovery_steps")
         text += (f"back in the band {io.fmt(rec)} steps after its start." if io.finite(rec)
                  else "never back in the band.")
@@ -498,7 +498,7 @@ def plot_residuals(run, out_dir, tag):
                      "the position its previous accepted message predicted, against the detection "
                      "threshold σ; a residual at or above σ declares the link failed (red dashed; the "
                      "green dotted line marks the switch to a backup sender). Fault windows shaded. "
-                     f"Largest residual: {io.fmt(_max_residual(run))} L; "
+                     f"Largest residual: {io.fmt(_max_residual(run))} {io.unit()}; "
                      f"{sum(e['type'] == 'link_declared_failed' for e in run.get('events') or [])} "
                      f"declarations.")
 

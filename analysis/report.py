@@ -134,7 +134,7 @@ def run_section(report, run, figures):
     report.add(f"Data: [{os.path.basename(run['_path'])}]({report.rel(run['_path'])}). "
                f"{len(run['vessels'])} vessels, {io.steps_of(run)} steps of {io.fmt(run['dt'])} s, "
                f"vessel model `{sc.get('vessel', 'paper')}`, horizon N_p = {io.dig(sc, 'horizon', 'np')}, "
-               f"N_c = {io.dig(sc, 'horizon', 'nc')}, σ = {io.fmt(io.dig(sc, 'pv', 'sigma'))} L.")
+               f"N_c = {io.dig(sc, 'horizon', 'nc')}, σ = {io.fmt(io.dig(sc, 'pv', 'sigma'))} {io.unit()}.")
     faults = sc.get("faults") or []
     report.add("Faults: " + ("; ".join(io.fault_label(f, i) for i, f in enumerate(faults)) if faults else "none") + ".")
     report.add("")
@@ -596,6 +596,7 @@ def main():
     if compared:
         report.add("## Algorithms compared")
         report.add("")
+        io.use_units_of(compared[0])
         fig = compare_algorithms.plot_compare(compared, fig_dir)
         compare_section(report, compared, fig)
         highlights += _compare_highlights(compared)
@@ -611,10 +612,12 @@ def main():
             if tags.count(tag) > 1:
                 tags[i] = f"{tag}_{i + 1}"
         for run, tag in zip(runs, tags):
+            io.use_units_of(run)
             run_section(report, run, plot_run.plot_run(run, fig_dir, tag))
             highlights.append(f"{run['scenario'].get('name')}, {io.algorithm_label(run['scenario'].get('algorithm'))}, "
                               f"{run['scenario'].get('plant', 'kinematic')} plant: {plot_run._facts(run)}")
     for summary, trial_records, trials_path in zip(summaries, trials, args.trials + [None] * len(summaries)):
+        io.use_units_of(summary)
         name = plot_sweep.sweep_name(summary, summary["_path"])
         report.add(f"## Sweep {name}")
         report.add("")

@@ -163,6 +163,16 @@ def unit():
     return _UNIT[0]
 
 
+def use_units_of(doc):
+    """Label lengths in the unit of `doc` (a run, or a summary whose cells share one unit), so a
+    report drawing documents of different units labels each in its own."""
+    if isinstance(doc.get("cells"), list):
+        units = {c.get("length_unit") for c in doc["cells"] if isinstance(c, dict)}
+        set_unit(units.pop() if len(units) == 1 else "L")
+    else:
+        set_unit(doc.get("length_unit"))
+
+
 def load_run(path):
     doc = load_json(path, RUN_SCHEMA)
     _validate_run(doc, path)
@@ -951,7 +961,7 @@ def event_summary(run, short=False):
                 lines.append(f"t={e['step']}: {text}")
             continue
         if t == "link_declared_failed":
-            why = (f"r = {fmt(e.get('residual'))} L, detector statistic {fmt(e.get('statistic'))}"
+            why = (f"r = {fmt(e.get('residual'))} {unit()}, detector statistic {fmt(e.get('statistic'))}"
                    if finite(e.get("residual")) else "messages missing")
             lines.append(f"step {e['step']}: link {arrow(e.get('sender'), e.get('receiver'))} declared "
                          f"failed ({why})")

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job: installs what is missing, builds (Release, build/), runs the paper scenarios —
-# nominal, and the link-fault scenario with Algorithms 1, 2 and 3 — and the σ sweep, and writes
+# nominal, and the link-fault scenario with Algorithms 1, 2 and 3, CyberShip II's fault scenario with
+# Algorithms 1 and 3 — and the σ sweep, and writes
 # the JSON, the figures and a Markdown report under results/ (wiped first). Runs from any
 # directory; on this 2-core machine it takes a few minutes.
 #   scripts/demo.sh
@@ -36,6 +37,12 @@ step "paper fault scenario, Algorithm 1 through the vessel dynamics (plant=dynam
 "$cli" run experiments/paper_faults.json --set plant=dynamic --quiet \
   --out "$results/paper_faults_dmpc_pv_dynamic.json"
 
+for algorithm in dmpc_pv dmpc_no_pv; do
+  step "CyberShip II fault scenario (dynamic plant, metres), $algorithm"
+  "$cli" run experiments/cybership2_faults.json --set algorithm=$algorithm --quiet \
+    --out "$results/cybership2_faults_$algorithm.json"
+done
+
 step "σ sweep (experiments/sigma_sweep.json, $threads threads)"
 "$cli" sweep experiments/sigma_sweep.json --threads "$threads" \
   --out "$results/sigma_sweep_summary.json" --trials-out "$results/sigma_sweep_trials.jsonl"
@@ -46,6 +53,7 @@ step "figures and report"
             "$results/paper_faults_dmpc_no_pv.json" \
   --run "$results/paper.json" --run "$results/paper_faults_dmpc_pv.json" \
   --run "$results/paper_faults_dmpc_pv_dynamic.json" \
+  --run "$results/cybership2_faults_dmpc_pv.json" --run "$results/cybership2_faults_dmpc_no_pv.json" \
   --summary "$results/sigma_sweep_summary.json" --trials "$results/sigma_sweep_trials.jsonl" \
   > /dev/null
 

@@ -270,6 +270,21 @@ if [[ -s $summary ]]; then
     expect_bad foreign_trials "$py" "$analysis/plot_sweep.py" "$summary" --trials "$det_trials" --out-dir "$tmp/bad"
   fi
 fi
+# Documents of different length units in one report: each labelled in its own (the paper's L,
+# CyberShip II's metres), never the last one loaded.
+if run cli_cs2 "$cli" run "$src/experiments/cybership2_faults.json" --set steps=30 --quiet \
+    --out "$runs/cybership2_faults.json" &&
+   run units_report "$py" "$analysis/report.py" --out "$tmp/units/report.md" \
+    --run "$runs/paper_faults_dmpc_pv.json" --run "$runs/cybership2_faults.json"; then
+  paper_line=$(grep -m1 '^- paper_faults,' "$tmp/units/report.md")
+  cs2_line=$(grep -m1 '^- cybership2_faults,' "$tmp/units/report.md")
+  if [[ $paper_line == *" L"* && $paper_line != *" m."* && $paper_line != *" m,"* ]]; then pass
+  else fail "paper run not in L: $paper_line"; fi
+  if [[ $cs2_line == *" m"* && $cs2_line != *" L."* && $cs2_line != *" L,"* ]]; then pass
+  else fail "CyberShip II run not in m: $cs2_line"; fi
+  if grep -q 'σ = 0.2 m' "$tmp/units/report.md" && grep -q 'σ = 0.5 L' "$tmp/units/report.md"; then pass
+  else fail "σ not labelled per run: $(grep -o 'σ = [^ ]* [A-Za-z]*' "$tmp/units/report.md" | sort -u | tr '\n' ' ')"; fi
+fi
 expect_bad wrong_schema_report "$py" "$analysis/report.py" --out "$tmp/bad/report.md" --summary "$runs/paper_faults_dmpc_pv.json"
 expect_bad malformed_report "$py" "$analysis/report.py" --out "$tmp/bad/report.md" --run "$tmp/malformed.json"
 # --- paired comparisons on hand-made trials whose answers are known ------------------------------
