@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "bench_support.h"
+#include "usvdmpc/clock.h"
 #include "usvdmpc/scenario_io.h"
 #include "usvdmpc/simulation.h"
 
@@ -94,6 +95,18 @@ void BM_SweepThroughput(benchmark::State& state) {
   state.counters["trials_per_second"] = wall_s > 0.0 ? static_cast<double>(trials) / wall_s : 0.0;
 }
 
+// What the per-step CPU timing (SPEC §11, simulation.h StepTiming) adds to a
+// step: one thread-CPU read and one wall read. Against BM_Trial / steps it
+// is the overhead of the timing (the bound: 2% of a trial).
+void BM_StepTimingReads(benchmark::State& state) {
+  for (auto _ : state) {
+    const double cpu = ThreadCpuMicroseconds(), wall = WallMicroseconds();
+    benchmark::DoNotOptimize(cpu);
+    benchmark::DoNotOptimize(wall);
+  }
+}
+
+BENCHMARK(BM_StepTimingReads)->Unit(benchmark::kNanosecond);
 BENCHMARK(BM_FleetStep)->Arg(6)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Trial)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_SweepThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
