@@ -63,10 +63,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usvdmpc: error: %s\n", e.what());
     return kExitBadInput;
   } catch (const UsageError& e) {
-    std::fprintf(stderr, "usvdmpc: %s\n%s", e.what(), usage);
+    // Arguments are echoed in the message: cut, like InputError's.
+    std::fprintf(stderr, "usvdmpc: %s\n%s", usvdmpc::ElideForMessage(e.what(), 600).c_str(),
+                 usage);
     return kExitBadInput;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "usvdmpc: internal error: %s\n", e.what());
+    std::fprintf(stderr, "usvdmpc: internal error: %s\n",
+                 usvdmpc::ElideForMessage(e.what(), 1000).c_str());
     return kExitInternal;
   }
 }

@@ -42,10 +42,13 @@ constexpr int kMaxDetectorWindow = 1000;
 // faults[100000000] would otherwise allocate that many elements.
 constexpr std::size_t kMaxPathIndex = 9999;
 
+// A message names a file, a path and what is wrong, each cut to a length
+// that a terminal shows: a 200 KB key or value is not echoed back whole.
 std::string FormatWhat(const std::string& file,
                        const std::string& json_path,
                        const std::string& message) {
-  return json_path.empty() ? file + ": " + message : file + ": " + json_path + ": " + message;
+  const std::string f = ElideForMessage(file, 300), m = ElideForMessage(message, 600);
+  return json_path.empty() ? f + ": " + m : f + ": " + ElideForMessage(json_path, 160) + ": " + m;
 }
 
 std::string Child(const std::string& path, const std::string& key) {
@@ -874,7 +877,8 @@ json UniformVelocities(const json& doc) {
 // parser would silently resolve to its last value) is reported with its path.
 class DuplicateKeyFinder {
  public:
-  bool operator()(int /*depth*/, json::parse_event_t event, json& parsed) {
+  template <typename BasicJson>
+  bool operator()(int /*depth*/, json::parse_event_t event, BasicJson& parsed) {
     switch (event) {
       case json::parse_event_t::object_start:
         EnterValue();
@@ -890,7 +894,7 @@ class DuplicateKeyFinder {
         break;
       case json::parse_event_t::key: {
         Frame& frame = frames_.back();
-        frame.key = parsed.get<std::string>();
+        frame.key = parsed.template get<std::string>();
         if (!frame.keys.insert(frame.key).second && duplicate_.empty()) {
           duplicate_ = CurrentPath();
         }
@@ -930,6 +934,148 @@ class DuplicateKeyFinder {
   std::string duplicate_;
 };
 
+// Line (1-based) of byte `offset` (0-based) of `text`.
+std::size_t LineOf(const std::string& text, std::size_t offset) {
+  const auto end = text.begin() + static_cast<std::ptrdiff_t>(std::min(offset, text.size()));
+  return 1 + static_cast<std::size_t>(std::count(text.begin(), end, '\n'));
+}
+
+std::string Where(const std::string& text, std::size_t offset) {
+  return "line " + std::to_string(LineOf(text, offset)) + ", byte " + std::to_string(offset + 1);
+}
+
+// The byte (0-based) where lists and objects first nest deeper than
+// kMaxJsonDepth, or npos. Brackets inside strings do not count. It runs
+// before the parser, so that nothing is built from such a text.
+std::size_t TooDeepAt(const std::string& text) {
+  int depth = 0;
+  bool in_string = false, escaped = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (escaped) {
+        escaped = false;
+      } else if (c == '\\') {
+        escaped = true;
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxJsonDepth) return i;
+    } else if ((c == ']' || c == '}') && depth > 0) {
+      --depth;
+    }
+  }
+  return std::string::npos;
+}
+
+std::string TooDeepMessage(const std::string& text, std::size_t at) {
+  return "lists and objects nested deeper than " + std::to_string(kMaxJsonDepth) + " levels (" +
+         Where(text, at) + ")";
+}
+
+// A SAX reader that only locates the first error: nlohmann reports a number
+// literal beyond double's range (1e999) as out_of_range.406, which carries
+// neither the position nor the JSON path; this pass finds both.
+class ErrorLocator : public nlohmann::json_sax<json> {
+ public:
+  bool null() override { return Value(); }
+  bool boolean(bool) override { return Value(); }
+  bool number_integer(number_integer_t) override { return Value(); }
+  bool number_unsigned(number_unsigned_t) override { return Value(); }
+  bool number_float(number_float_t, const string_t&) override { return Value(); }
+  bool string(string_t&) override { return Value(); }
+  bool binary(binary_t&) override { return Value(); }
+  bool start_object(std::size_t) override {
+    Value();
+    frames_.push_back({true, {}, 0});
+    return true;
+  }
+  bool key(string_t& k) override {
+    frames_.back().key = k;
+    return true;
+  }
+  bool end_object() override {
+    frames_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t) override {
+    Value();
+    frames_.push_back({false, {}, 0});
+    return true;
+  }
+  bool end_array() override {
+    frames_.pop_back();
+    return true;
+  }
+  bool parse_error(std::size_t position,
+                   const std::string& last_token,
+                   const nlohmann::detail::exception& e) override {
+    found = true;
+    overflow = e.id == 406;
+    // `position` counts the characters read, the token's included: the
+    // byte reported is the token's first.
+    byte = position > last_token.size() ? position - last_token.size() : 0;
+    token = last_token;
+    // The value being read when the error came: its key, or the index after
+    // the last element counted.
+    for (std::size_t i = 0; i < frames_.size(); ++i) {
+      const Frame& f = frames_[i];
+      const bool innermost = i + 1 == frames_.size();
+      path = f.is_object ? Child(path, f.key) : Element(path, innermost ? f.count : f.count - 1);
+    }
+    return false;
+  }
+
+  bool found = false, overflow = false;
+  std::size_t byte = 0;
+  std::string token, path;
+
+ private:
+  struct Frame {
+    bool is_object;
+    std::string key;
+    std::size_t count;
+  };
+  bool Value() {
+    if (!frames_.empty() && !frames_.back().is_object) ++frames_.back().count;
+    return true;
+  }
+  std::vector<Frame> frames_;
+};
+
+template <typename BasicJson>
+BasicJson ParseStrictly(const std::string& text, const std::string& source) {
+  if (const std::size_t at = TooDeepAt(text); at != std::string::npos) {
+    throw InputError(source, "", TooDeepMessage(text, at));
+  }
+  DuplicateKeyFinder finder;
+  BasicJson doc;
+  try {
+    doc = BasicJson::parse(text, std::ref(finder));
+  } catch (const json::parse_error& e) {
+    // nlohmann's message already names line and column; drop its
+    // "[json.exception.parse_error.101] " prefix.
+    std::string what = e.what();
+    const std::size_t bracket = what.find("] ");
+    if (bracket != std::string::npos) what = what.substr(bracket + 2);
+    throw InputError(source, "", "malformed JSON (byte " + std::to_string(e.byte) + "): " + what);
+  } catch (const json::exception& e) {
+    ErrorLocator locator;
+    json::sax_parse(text, &locator);
+    if (locator.overflow) {
+      throw InputError(source, locator.path,
+                       "the number " + ElideForMessage(locator.token, 40) +
+                           " is out of double's range (" + Where(text, locator.byte) + ")");
+    }
+    throw InputError(source, "", std::string("unreadable JSON: ") + e.what());
+  }
+  if (!finder.duplicate().empty()) throw InputError(source, finder.duplicate(), "duplicate key");
+  return doc;
+}
+
 }  // namespace
 
 InputError::InputError(std::string file, std::string json_path, const std::string& message)
@@ -951,32 +1097,77 @@ const json& ScenarioDefaults() {
   return defaults;
 }
 
-json ReadJsonFile(const std::string& file) {
+std::string ReadTextFile(const std::string& file) {
+  struct stat st;
+  if (::stat(file.c_str(), &st) == 0) {
+    // A directory opens on Linux, and reading it fails only later; a device
+    // (/dev/zero) may never end.
+    if (S_ISDIR(st.st_mode)) throw InputError(file, "", "cannot open file: it is a directory");
+    if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode)) {
+      throw InputError(file, "", "cannot read an input from a device");
+    }
+  }
   std::ifstream in(file, std::ios::binary);
   if (!in.is_open()) {
     throw InputError(file, "", std::string("cannot open file: ") + std::strerror(errno));
   }
-  // A directory opens on Linux, and reading it fails only later.
-  std::error_code ec;
-  if (std::filesystem::is_directory(file, ec)) {
-    throw InputError(file, "", "cannot open file: it is a directory");
-  }
-  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   if (in.bad()) throw InputError(file, "", "cannot read file");
-  DuplicateKeyFinder finder;
-  json doc;
-  try {
-    doc = json::parse(text, std::ref(finder));
-  } catch (const json::parse_error& e) {
-    // nlohmann's message already names line and column; drop its
-    // "[json.exception.parse_error.101] " prefix.
-    std::string what = e.what();
-    const std::size_t bracket = what.find("] ");
-    if (bracket != std::string::npos) what = what.substr(bracket + 2);
-    throw InputError(file, "", "malformed JSON (byte " + std::to_string(e.byte) + "): " + what);
+  return text;
+}
+
+json ParseJsonText(const std::string& text, const std::string& source) {
+  return ParseStrictly<json>(text, source);
+}
+
+nlohmann::ordered_json ParseOrderedJsonText(const std::string& text, const std::string& source) {
+  return ParseStrictly<nlohmann::ordered_json>(text, source);
+}
+
+json ReadJsonFile(const std::string& file) { return ParseJsonText(ReadTextFile(file), file); }
+
+bool IsValidUtf8(const std::string& text, std::size_t* bad_byte) {
+  const auto* p = reinterpret_cast<const unsigned char*>(text.data());
+  const std::size_t n = text.size();
+  std::size_t i = 0;
+  const auto bad = [&](std::size_t at) {
+    if (bad_byte) *bad_byte = at;
+    return false;
+  };
+  while (i < n) {
+    const unsigned char c = p[i];
+    std::size_t length = 0;
+    std::uint32_t code = 0, min = 0;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    } else if ((c & 0xE0) == 0xC0) {
+      length = 2, code = c & 0x1F, min = 0x80;
+    } else if ((c & 0xF0) == 0xE0) {
+      length = 3, code = c & 0x0F, min = 0x800;
+    } else if ((c & 0xF8) == 0xF0) {
+      length = 4, code = c & 0x07, min = 0x10000;
+    } else {
+      return bad(i);
+    }
+    if (i + length > n) return bad(i);
+    for (std::size_t k = 1; k < length; ++k) {
+      if ((p[i + k] & 0xC0) != 0x80) return bad(i);
+      code = (code << 6) | (p[i + k] & 0x3F);
+    }
+    // Overlong forms, UTF-16 surrogates and code points beyond U+10FFFF.
+    if (code < min || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return bad(i);
+    i += length;
   }
-  if (!finder.duplicate().empty()) throw InputError(file, finder.duplicate(), "duplicate key");
-  return doc;
+  return true;
+}
+
+std::string ElideForMessage(const std::string& text, std::size_t max_bytes) {
+  if (text.size() <= max_bytes) return text;
+  std::size_t cut = max_bytes;
+  // Not inside a UTF-8 sequence.
+  while (cut > 0 && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80) --cut;
+  return text.substr(0, cut) + "...(" + std::to_string(text.size() - cut) + " more bytes)";
 }
 
 Scenario ScenarioFromJson(const json& doc, const std::string& source) {
@@ -1155,13 +1346,31 @@ void SetScenarioPath(json* doc,
 }
 
 std::pair<std::string, json> ParseSetArgument(const std::string& arg) {
+  // The value may become a string of the run document, which must be UTF-8:
+  // refused now rather than after the run.
+  if (std::size_t bad = 0; !IsValidUtf8(arg, &bad)) {
+    throw InputError("--set", "", "the argument is not valid UTF-8 (byte " +
+                                      std::to_string(bad + 1) + ")");
+  }
   const std::size_t eq = arg.find('=');
   if (eq == std::string::npos) throw InputError("--set", arg, "expected PATH=VALUE");
   std::string path = arg.substr(0, eq);
   if (path.empty()) throw InputError("--set", arg, "empty path before '='");
   const std::string text = arg.substr(eq + 1);
+  if (const std::size_t at = TooDeepAt(text); at != std::string::npos) {
+    throw InputError("--set", path, "the value has " + TooDeepMessage(text, at));
+  }
   json value = json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (value.is_discarded()) value = text;
+  if (value.is_discarded()) {
+    ErrorLocator locator;
+    json::sax_parse(text, &locator);
+    if (locator.overflow) {
+      throw InputError("--set", path,
+                       "the number " + ElideForMessage(locator.token, 40) +
+                           " is out of double's range");
+    }
+    value = text;
+  }
   return {std::move(path), std::move(value)};
 }
 

@@ -1,5 +1,7 @@
 #include "usvdmpc/sweep.h"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
@@ -526,14 +528,14 @@ SweepSpec SweepFromJson(const ordered_json& doc,
 }
 
 SweepSpec LoadSweep(const std::string& file) {
-  // ReadJsonFile reports missing files, syntax errors and duplicate keys; the
-  // second parse keeps the key order, which the cell order and the draw
-  // substreams depend on.
-  ReadJsonFile(file);
-  std::ifstream in(file, std::ios::binary);
-  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  const ordered_json doc = ordered_json::parse(text);
+  // The key order is kept: the cell order and the draw substreams depend on
+  // it.
+  const ordered_json doc = ParseOrderedJsonText(ReadTextFile(file), file);
   const std::filesystem::path path = std::filesystem::absolute(file).lexically_normal();
+  // Every trial line names the sweep file, and JSON strings are UTF-8.
+  if (!IsValidUtf8(path.string())) {
+    throw InputError(file, "", "the file's name is not valid UTF-8 (trial lines record it)");
+  }
   SweepSpec spec = SweepFromJson(doc, file, path.parent_path().string());
   spec.file_path = path.string();
   return spec;
@@ -692,32 +694,14 @@ void ValidateSweep(const SweepSpec& spec) {
   }
 }
 
-ReplayTrial LoadReplay(const std::string& file,
-                       long long line,
-                       const std::vector<std::string>& sets) {
-  const std::string source = file + ":" + std::to_string(line);
-  std::ifstream in(file, std::ios::binary);
-  if (!in.is_open()) {
-    throw InputError(file, "", std::string("cannot open file: ") + std::strerror(errno));
-  }
-  if (line < 1) throw InputError(file, "", "line numbers start at 1");
-  std::string text;
-  long long number = 0;
-  while (number < line && std::getline(in, text)) ++number;
-  if (number < line) {
-    throw InputError(file, "",
-                     "has " + std::to_string(number) + " lines, not " + std::to_string(line));
-  }
-  json record;
-  try {
-    record = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw InputError(source, "", std::string("malformed JSON: ") + e.what());
-  }
+ReplayTrial ReplayFromLine(const std::string& text,
+                           const std::string& source,
+                           const std::vector<std::string>& sets) {
+  const json record = ParseJsonText(text, source);
   if (!record.is_object() || !record.contains("scenario") || !record["scenario"].is_object() ||
       !record.contains("seed") || !record["seed"].is_number_unsigned() ||
       !record.contains("trial") || !record["trial"].is_number_unsigned()) {
-    throw InputError(source, "", "not a usvdmpc.trial/1 line (needs scenario, seed and trial)");
+    throw InputError(source, "", "not a usvdmpc.trial/2 line (needs scenario, seed and trial)");
   }
   ReplayTrial replay;
   replay.document = record["scenario"];
@@ -730,6 +714,28 @@ ReplayTrial LoadReplay(const std::string& file,
   replay.options.trial_index = record["trial"].get<uint64_t>();
   replay.options.record_trace = true;
   return replay;
+}
+
+ReplayTrial LoadReplay(const std::string& file,
+                       long long line,
+                       const std::vector<std::string>& sets) {
+  struct stat st;
+  if (::stat(file.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISFIFO(st.st_mode)) {
+    throw InputError(file, "", "cannot read trials from it: it is not a regular file");
+  }
+  std::ifstream in(file, std::ios::binary);
+  if (!in.is_open()) {
+    throw InputError(file, "", std::string("cannot open file: ") + std::strerror(errno));
+  }
+  if (line < 1) throw InputError(file, "", "line numbers start at 1");
+  std::string text;
+  long long number = 0;
+  while (number < line && std::getline(in, text)) ++number;
+  if (number < line) {
+    throw InputError(file, "",
+                     "has " + std::to_string(number) + " lines, not " + std::to_string(line));
+  }
+  return ReplayFromLine(text, file + ":" + std::to_string(line), sets);
 }
 
 }  // namespace usvdmpc

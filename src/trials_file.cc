@@ -59,12 +59,22 @@ void ForEachCompleteLine(
   }
 }
 
+// A line parsed as JSON, or discarded when it is not valid JSON (a number
+// out of range, nesting deeper than kMaxJsonDepth included).
+json ParseLine(const std::string& text) {
+  try {
+    return ParseJsonText(text, "");
+  } catch (const InputError&) {
+    return json(json::value_t::discarded);
+  }
+}
+
 }  // namespace
 
 void ReadTrialLines(const std::string& path,
                     const std::function<void(const json&, long long)>& on_line) {
   ForEachCompleteLine(path, [&](const std::string& text, long long, long long number) {
-    json line = json::parse(text, nullptr, /*allow_exceptions=*/false);
+    json line = ParseLine(text);
     if (line.is_discarded() || !line.is_object()) return;
     on_line(line, number);
   });
@@ -83,7 +93,7 @@ void WriteSortedTrials(const std::vector<std::string>& inputs,
   std::string hash_source;
   for (size_t f = 0; f < inputs.size(); ++f) {
     ForEachCompleteLine(inputs[f], [&](const std::string& text, long long offset, long long number) {
-      const json line = json::parse(text, nullptr, /*allow_exceptions=*/false);
+      const json line = ParseLine(text);
       if (line.is_discarded() || !line.is_object() || !line.contains("cell") ||
           !line.contains("trial") || !line["cell"].is_number_integer() ||
           !line["trial"].is_number_integer()) {

@@ -653,5 +653,121 @@ TEST_F(WriteJsonAtomicallyTest, FailureLeavesNothingBehind) {
   EXPECT_EQ(names, std::vector<std::string>{"blocker"});
 }
 
+
+// --- Hostile JSON text --------------------------------------------------
+
+// The InputError ParseJsonText throws, or a failure.
+InputError TextError(const std::string& text) {
+  try {
+    ParseJsonText(text, "t.json");
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no InputError for " << text.substr(0, 80);
+  return InputError("", "", "");
+}
+
+std::string Nested(int depth, const std::string& inner = "") {
+  return std::string(static_cast<size_t>(depth), '[') + inner + std::string(static_cast<size_t>(depth), ']');
+}
+
+TEST(ParseJsonTextTest, NestingBeyondTheCapIsRefusedWithItsPosition) {
+  EXPECT_NO_THROW(ParseJsonText(Nested(kMaxJsonDepth), "t.json"));
+  const InputError e = TextError("{\"a\":\n" + Nested(150000) + "}");
+  EXPECT_EQ(e.file(), "t.json");
+  EXPECT_EQ(e.json_path(), "");
+  // '{' is level 1, so the 64th '[' is the 65th level: byte 6 + 64 = 70.
+  EXPECT_EQ(e.message(), "lists and objects nested deeper than 64 levels (line 2, byte 70)");
+  // Brackets in strings are text, also after an escaped quote.
+  EXPECT_NO_THROW(ParseJsonText("[\"\\\"" + std::string(1000, '[') + "\"]", "t.json"));
+  EXPECT_THROW(ParseOrderedJsonText(Nested(65), "t.json"), InputError);
+}
+
+TEST(ParseJsonTextTest, NumbersOutOfRangeNameTheirPathAndLine) {
+  InputError e = TextError("{\"steps\": 3,\n \"dt\": 1e999}");
+  EXPECT_EQ(e.json_path(), "dt");
+  EXPECT_TRUE(HasSubstr(e.message(), "the number 1e999 is out of double's range (line 2")) << e.what();
+  e = TextError(R"({"initial": {"poses": [[2, 8, 1], [2, -1e400, 1]]}})");
+  EXPECT_EQ(e.json_path(), "initial.poses[1][1]");
+  EXPECT_EQ(TextError("1e999").json_path(), "");
+  // Large but finite numbers and integers beyond 64 bits (read as doubles)
+  // are fine.
+  EXPECT_EQ(ParseJsonText("1e308", "t").get<double>(), 1e308);
+  EXPECT_NO_THROW(ParseJsonText("123456789012345678901234567890", "t"));
+  try {
+    ParseOrderedJsonText(R"({"grid": {"pv.sigma": [0.5, 1e999]}})", "w.json");
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& ordered) {
+    EXPECT_EQ(ordered.json_path(), "grid.pv.sigma[1]");
+  }
+}
+
+TEST(ParseJsonTextTest, MalformedTextAndDuplicatesStayInputErrors) {
+  EXPECT_TRUE(HasSubstr(TextError("{\"a\": }").message(), "malformed JSON (byte 7)"));
+  EXPECT_EQ(TextError(R"({"pv": {"sigma": 1, "sigma": 2}})").json_path(), "pv.sigma");
+  EXPECT_TRUE(HasSubstr(TextError("\"\xff\"").message(), "malformed JSON"));
+}
+
+TEST_F(ReadJsonFileTest, DeepAndHugeFilesAreInputErrorsNamingTheFile) {
+  const std::string deep = WriteFile("deep.json", "{\"name\": " + Nested(150000) + "}");
+  try {
+    ReadJsonFile(deep);
+    FAIL() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), deep);
+    EXPECT_TRUE(HasSubstr(e.message(), "nested deeper than 64 levels"));
+  }
+  // The crash of the review: --set copies the document it edits.
+  EXPECT_THROW(LoadScenario(deep, {"name=x"}), InputError);
+  EXPECT_THROW(LoadScenario(WriteFile("huge.json", "{\"dt\": 1e999}")), InputError);
+  EXPECT_THROW(ReadJsonFile("/dev/null"), InputError);  // a device, not read
+}
+
+TEST(ParseSetArgumentTest, HostileValuesAreInputErrors) {
+  const auto error = [](const std::string& arg) {
+    try {
+      ParseSetArgument(arg);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no InputError");
+  };
+  EXPECT_EQ(error("name=\xff"), "--set: the argument is not valid UTF-8 (byte 6)");
+  EXPECT_EQ(error("na\xc3me=x"), "--set: the argument is not valid UTF-8 (byte 3)");
+  EXPECT_EQ(error("dt=1e999"), "--set: dt: the number 1e999 is out of double's range");
+  EXPECT_TRUE(HasSubstr(error("name=" + Nested(100000)), "--set: name: the value has lists and objects nested deeper than 64"));
+  EXPECT_EQ(ParseSetArgument("name=caf\xc3\xa9").second, json("caf\xc3\xa9"));
+}
+
+TEST(Utf8Test, ValidAndInvalidSequences) {
+  size_t bad = 0;
+  EXPECT_TRUE(IsValidUtf8(""));
+  EXPECT_TRUE(IsValidUtf8("plain ascii"));
+  EXPECT_TRUE(IsValidUtf8("\xcf\x83 = 0.5, \xe2\x86\x92, \xf0\x9f\x9a\xa2"));  // σ, →, 🚢
+  for (const auto& [text, at] : std::vector<std::pair<std::string, size_t>>{
+           {"\xff", 0},
+           {"ab\x80", 2},               // a lone continuation byte
+           {"a\xc3", 1},                // cut short
+           {"\xc0\xaf", 0},             // overlong '/'
+           {"\xed\xa0\x80", 0},         // a UTF-16 surrogate
+           {"\xf4\x90\x80\x80", 0},     // beyond U+10FFFF
+           {"ok\xe2\x28\xa1", 2}}) {    // a bad continuation
+    EXPECT_FALSE(IsValidUtf8(text, &bad)) << at;
+    EXPECT_EQ(bad, at);
+  }
+}
+
+TEST(InputErrorTest, LongKeysAndValuesAreCutInTheMessage) {
+  const std::string key(200000, 'k');
+  const InputError e = ExpectInputError(json{{key, 1}});
+  EXPECT_EQ(e.json_path(), key);  // the error keeps it whole
+  EXPECT_LT(std::string(e.what()).size(), 400u);
+  EXPECT_TRUE(HasSubstr(e.what(), "...(199840 more bytes): unknown key"));
+  EXPECT_EQ(ElideForMessage("short"), "short");
+  // Never inside a UTF-8 sequence: "é" is 2 bytes at 119-120.
+  EXPECT_EQ(ElideForMessage(std::string(119, 'a') + "\xc3\xa9" + "bbb", 120),
+            std::string(119, 'a') + "...(5 more bytes)");
+}
+
 }  // namespace
 }  // namespace usvdmpc

@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <limits>
 #include <set>
 #include <string>
 #include <vector>
@@ -18,6 +20,7 @@
 #include "usvdmpc/scenario_io.h"
 #include "usvdmpc/summary.h"
 #include "usvdmpc/sweep_runner.h"
+#include "usvdmpc/trials_file.h"
 
 namespace usvdmpc {
 namespace {
@@ -507,6 +510,44 @@ TEST_F(SweepFilesTest, CliRejectsABadSweepBeforeAnyTrialRuns) {
 
   EXPECT_EQ(Cli("validate " + bad), 2);
   EXPECT_EQ(Cli("validate " + std::string(USVDMPC_SOURCE_DIR "/experiments/sigma_sweep.json")), 0);
+}
+
+TEST_F(SweepFilesTest, HostileSweepFilesAndTrialsLinesAreInputErrors) {
+  const auto error = [](const std::function<void()>& load) {
+    try {
+      load();
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no InputError");
+  };
+  const std::string deep = std::string(150000, '[') + std::string(150000, ']');
+  // The crash of the review: the description was copied (recursively)
+  // before its type was checked.
+  const std::string deep_sweep = Write(
+      "deep.json", R"({"scenario": "x.json", "seed": 1, "trials": 1, "description": )" + deep + "}");
+  EXPECT_TRUE(HasSubstr(error([&] { LoadSweep(deep_sweep); }),
+                        deep_sweep + ": lists and objects nested deeper than 64 levels (line 1"));
+  const std::string huge = Write("huge.json", "{\"scenario\": {}, \"seed\": 1,\n \"trials\": 1e999}");
+  EXPECT_TRUE(HasSubstr(error([&] { LoadSweep(huge); }),
+                        huge + ": trials: the number 1e999 is out of double's range (line 2"));
+  // A base scenario file with the same problem names that file.
+  Write("deep_base.json", "{\"name\": " + deep + "}");
+  const std::string based = Write("based.json", R"({"scenario": "deep_base.json", "seed": 1, "trials": 1})");
+  EXPECT_TRUE(HasSubstr(error([&] { LoadSweep(based); }), "deep_base.json: lists and objects"));
+
+  const std::string lines =
+      Write("t.jsonl", "{\"seed\": 1, \"trial\": 0, \"scenario\": {\"name\": " + deep + "}}\n" +
+                           "{\"seed\": 1, \"trial\": 0, \"scenario\": {\"dt\": 1e999}}\n");
+  EXPECT_TRUE(HasSubstr(error([&] { LoadReplay(lines, 1); }), lines + ":1: lists and objects"));
+  EXPECT_TRUE(HasSubstr(error([&] { LoadReplay(lines, 2); }),
+                        lines + ":2: scenario.dt: the number 1e999 is out of double's range"));
+  EXPECT_TRUE(HasSubstr(error([&] { LoadReplay("/dev/zero", 1); }), "not a regular file"));
+  // Reading trial lines (resume, merge, export) skips such lines as it
+  // skips torn ones.
+  long long seen = 0;
+  ReadTrialLines(lines, [&](const json&, long long) { ++seen; });
+  EXPECT_EQ(seen, 0);
 }
 
 TEST_F(SweepFilesTest, CliSweepWritesSummaryAndTrials) {

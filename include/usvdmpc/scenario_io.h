@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <cstddef>
 #include <ostream>
 #include <stdexcept>
 #include <string>
@@ -33,9 +34,37 @@ class InputError : public std::runtime_error {
 // paths are checked against.
 const nlohmann::json& ScenarioDefaults();
 
-// Reads and parses a JSON file; a missing file or malformed JSON is an
-// InputError (the path is "" for a whole-document problem).
+// The deepest nesting of lists and objects a document may have. The deepest
+// document the tool reads (a summary's cell state, a sweep grid of fault
+// lists) goes about 8 levels down; nlohmann copies, compares and writes
+// documents recursively, so a file nested 150,000 levels deep would overflow
+// the stack wherever it is copied: it is refused when it is parsed.
+inline constexpr int kMaxJsonDepth = 64;
+
+// Parses JSON text strictly: malformed JSON, a number literal out of
+// double's range (1e999), nesting deeper than kMaxJsonDepth and a duplicated
+// key are InputErrors naming `source`, with the line and byte where the text
+// is malformed or the JSON path of the number or key.
+nlohmann::json ParseJsonText(const std::string& text, const std::string& source);
+// The same, keeping the keys in the text's order (sweep files).
+nlohmann::ordered_json ParseOrderedJsonText(const std::string& text, const std::string& source);
+
+// Reads and parses a JSON file (ParseJsonText); a missing file, a directory
+// or malformed JSON is an InputError (the path is "" for a whole-document
+// problem).
 nlohmann::json ReadJsonFile(const std::string& file);
+
+// The bytes of a file; InputError when it is missing, a directory or
+// unreadable.
+std::string ReadTextFile(const std::string& file);
+
+// True when `text` is valid UTF-8 (JSON strings must be); otherwise sets
+// *bad_byte (0-based) to the first byte that is not.
+bool IsValidUtf8(const std::string& text, std::size_t* bad_byte = nullptr);
+
+// `text` cut to at most about `max_bytes` for a message: the start, "...",
+// and how many bytes were left out (a 200 KB key is not echoed back whole).
+std::string ElideForMessage(const std::string& text, std::size_t max_bytes = 120);
 
 // Validates a scenario document (every key optional, unknown keys rejected,
 // types and ranges checked, topology connectivity and fault targets checked)
@@ -59,7 +88,9 @@ void SetScenarioPath(nlohmann::json* doc,
 
 // Splits a command-line override "PATH=VALUE". VALUE is parsed as JSON when it
 // parses (numbers, true/false/null, lists, objects, quoted strings) and is
-// taken as a bare string otherwise ("algorithm=decentralized").
+// taken as a bare string otherwise ("algorithm=decentralized"). An argument
+// that is not valid UTF-8, a number out of double's range and a value nested
+// deeper than kMaxJsonDepth are InputErrors.
 std::pair<std::string, nlohmann::json> ParseSetArgument(const std::string& arg);
 
 // Loads a scenario file and applies overrides in order.

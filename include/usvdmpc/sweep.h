@@ -163,8 +163,14 @@ struct ReplayTrial {
   nlohmann::json document;  // the scenario document, after `sets`
 };
 
-// Rebuilds trial `line` (1-based) of a trials.jsonl file, applying `sets`
-// (PATH=VALUE) to its scenario document. Throws InputError.
+// Rebuilds the trial of one trials.jsonl line, applying `sets` (PATH=VALUE)
+// to its scenario document; `source` names the line in errors (FILE:LINE).
+// Throws InputError.
+ReplayTrial ReplayFromLine(const std::string& text,
+                           const std::string& source,
+                           const std::vector<std::string>& sets = {});
+
+// Rebuilds trial `line` (1-based) of a trials.jsonl file (ReplayFromLine).
 ReplayTrial LoadReplay(const std::string& file,
                        long long line,
                        const std::vector<std::string>& sets = {});
