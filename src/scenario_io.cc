@@ -32,12 +32,6 @@ using nlohmann::json;
 
 namespace {
 
-// Limits that keep a mistyped file from asking for absurd work or memory.
-constexpr int kMaxSteps = 100000;
-constexpr int kMaxHorizon = 50;
-constexpr int kMaxControlHorizon = 20;
-constexpr int kMaxVessels = 64;
-constexpr int kMaxDetectorWindow = 1000;
 // Largest list index a path may name (faults[k] and friends); a typo such as
 // faults[100000000] would otherwise allocate that many elements.
 constexpr std::size_t kMaxPathIndex = 9999;
@@ -82,6 +76,17 @@ std::string Describe(const json& v) {
 
 std::string FormatNumber(double x) { return json(x).dump(); }
 
+// A count or a cap: 120000, 1.536e+10.
+std::string FormatCount(double x) {
+  char text[32];
+  if (x < 1e7 && std::floor(x) == x) {
+    std::snprintf(text, sizeof text, "%.0f", x);
+  } else {
+    std::snprintf(text, sizeof text, "%.4g", x);
+  }
+  return text;
+}
+
 // ---------------------------------------------------------------------------
 // Strict reading of a scenario document.
 
@@ -99,7 +104,7 @@ class ScenarioParser {
                "disturbance", "faults", "success"});
     Scenario s;
     if (const json* v = Find(doc, "name")) s.name = String(*v, "name");
-    if (const json* v = Find(doc, "steps")) s.steps = Integer(*v, "steps", 1, kMaxSteps);
+    if (const json* v = Find(doc, "steps")) s.steps = Capped(*v, "steps", 1, kMaxSteps);
     if (const json* v = Find(doc, "dt")) s.dt = Positive(*v, "dt");
     if (const json* v = Find(doc, "plant")) s.plant = Enum(*v, "plant", kPlants);
     if (const json* v = Find(doc, "vessel")) {
@@ -127,6 +132,7 @@ class ScenarioParser {
     if (const json* v = Find(doc, "disturbance")) ParseDisturbance(*v, &s.disturbance);
     if (const json* v = Find(doc, "faults")) ParseFaults(*v, &s);
     if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
+    CheckTrialWork(s);
     return s;
   }
 
@@ -228,6 +234,16 @@ class ScenarioParser {
     return static_cast<int>(value);
   }
 
+  // An integer in [lo, cap] where cap is one of the tool's limits: the
+  // message says so.
+  int Capped(const json& v, const std::string& path, int lo, int cap) const {
+    if (v.is_number() && v.get<double>() > cap) {
+      Fail(path, "must be at most " + std::to_string(cap) + " (the cap on " + path +
+                     "; see experiments/README.md), got " + v.dump());
+    }
+    return Integer(v, path, lo, cap);
+  }
+
   template <typename E, std::size_t K>
   E Enum(const json& v, const std::string& path, const std::array<E, K>& values) const {
     const std::string text = String(v, path);
@@ -275,9 +291,10 @@ class ScenarioParser {
 
   void ParseHorizon(const json& v, HorizonConfig* h) const {
     CheckKeys(v, "horizon", {"np", "nc"});
-    if (const json* x = Find(v, "np")) h->np = Integer(*x, "horizon.np", 1, kMaxHorizon);
+    if (const json* x = Find(v, "np")) h->np = Capped(*x, "horizon.np", 1, kMaxHorizon);
     const int nc_max = std::min(h->np, kMaxControlHorizon);
     if (const json* x = Find(v, "nc")) {
+      Capped(*x, "horizon.nc", 1, kMaxControlHorizon);
       h->nc = Integer(*x, "horizon.nc", 1, nc_max);
     } else if (h->nc > nc_max) {
       Fail("horizon.nc", "the default " + std::to_string(h->nc) +
@@ -310,7 +327,7 @@ class ScenarioParser {
     if (const json* x = Find(v, "input_max")) l->input_max = Vector<2>(*x, "lower.input_max");
     CheckBounds(l->input_min, l->input_max, "lower");
     if (const json* x = Find(v, "substeps")) {
-      l->substeps = Integer(*x, "lower.substeps", 1, 1000);
+      l->substeps = Capped(*x, "lower.substeps", 1, kMaxLowerSubsteps);
     }
     if (const json* x = Find(v, "reference")) {
       l->reference = Enum(*x, "lower.reference", kLowerReferences);
@@ -319,10 +336,11 @@ class ScenarioParser {
       l->input_reference = Enum(*x, "lower.input_reference", kInputReferences);
     }
     if (const json* x = Find(v, "np"); x && !x->is_null()) {
-      l->np = Integer(*x, "lower.np", 1, kMaxHorizon);
+      l->np = Capped(*x, "lower.np", 1, kMaxHorizon);
     }
     const int np = l->np ? *l->np : horizon.np;
     if (const json* x = Find(v, "nc"); x && !x->is_null()) {
+      Capped(*x, "lower.nc", 1, kMaxControlHorizon);
       l->nc = Integer(*x, "lower.nc", 1, std::min(np, kMaxControlHorizon));
     }
   }
@@ -348,6 +366,15 @@ class ScenarioParser {
         Fail("integrator_dt", "must not exceed the lower-layer period dt / lower.substeps = " +
                                   FormatNumber(lower_period) + ", got " + FormatNumber(h));
       }
+      // The plant takes round(period / integrator_dt) RK4 steps per period,
+      // an int: 1e-10 would overflow it, 1e-7 take minutes per step.
+      if (lower_period / h > kMaxIntegratorSubsteps * (1.0 + 1e-9)) {
+        Fail("integrator_dt", "must be at least dt / lower.substeps / " +
+                                  FormatCount(kMaxIntegratorSubsteps) + " = " +
+                                  FormatNumber(lower_period / kMaxIntegratorSubsteps) +
+                                  " (the cap of " + FormatCount(kMaxIntegratorSubsteps) +
+                                  " RK4 steps per lower-layer period), got " + FormatNumber(h));
+      }
       s->integrator_dt = h;
     } else if (s->integrator_step() > limit) {
       // The default T/20 would step over a lower-layer period when substeps
@@ -371,7 +398,7 @@ class ScenarioParser {
     List(*offsets, path);
     if (offsets->empty()) Fail(path, "needs at least one vessel");
     if (offsets->size() > static_cast<std::size_t>(kMaxVessels)) {
-      Fail(path, "at most " + std::to_string(kMaxVessels) + " vessels are supported, got " +
+      Fail(path, "at most " + std::to_string(kMaxVessels) + " vessels (the cap on vessels), got " +
                      std::to_string(offsets->size()));
     }
     s->offsets.clear();
@@ -598,6 +625,10 @@ class ScenarioParser {
 
   void ParseFaults(const json& v, Scenario* s) const {
     List(v, "faults");
+    if (v.size() > static_cast<std::size_t>(kMaxFaults)) {
+      Fail("faults", "at most " + std::to_string(kMaxFaults) + " faults (the cap on faults), got " +
+                         std::to_string(v.size()));
+    }
     const int n = s->num_vessels();
     const Topology topology = BuildTopology(s->topology, n);
     s->faults.clear();
@@ -679,6 +710,40 @@ class ScenarioParser {
     if (!(c->diverged > c->tolerance)) {
       Fail("success.diverged", "must exceed success.tolerance = " + FormatNumber(c->tolerance) +
                                    ", got " + FormatNumber(c->diverged));
+    }
+  }
+
+  // The bounds on a whole trial (scenario_io.h): the plant's RK4 steps and
+  // the layer solves' work, each computed in floating point so that nothing
+  // overflows on the way.
+  void CheckTrialWork(const Scenario& s) const {
+    const double vessel_steps = static_cast<double>(s.steps) * s.num_vessels();
+    const double lower_period = s.dt / s.lower.substeps;
+    const double rk4_per_period = std::max(1.0, std::round(lower_period / s.integrator_step()));
+    const double rk4 = vessel_steps * s.lower.substeps * rk4_per_period;
+    if (rk4 > kMaxTrialIntegratorSteps) {
+      Fail("integrator_dt",
+           "the plant would take " + FormatCount(rk4) +
+               " RK4 steps, steps x vessels x lower.substeps x (dt / lower.substeps / "
+               "integrator_dt) = " + std::to_string(s.steps) + " x " +
+               std::to_string(s.num_vessels()) + " x " + std::to_string(s.lower.substeps) + " x " +
+               FormatCount(rk4_per_period) + ", above the cap of " +
+               FormatCount(kMaxTrialIntegratorSteps) + " per trial");
+    }
+    const double max_step = MakeVesselModel(s.vessel).max_prediction_step_s;
+    const double m =
+        max_step > 0.0 ? std::max(1.0, std::ceil(lower_period / max_step - 1e-9)) : 1.0;
+    const double upper = static_cast<double>(s.horizon.np) * s.horizon.nc * s.horizon.nc;
+    const double lower = s.lower.substeps * m * s.lower_np() * s.lower_nc() * s.lower_nc();
+    const double work = vessel_steps * (upper + lower);
+    if (work > kMaxTrialWork) {
+      Fail("", "the trial's estimated solver work, steps x vessels x (N_p N_c^2 + "
+               "lower.substeps x m x N_p,lower N_c,lower^2) = " + std::to_string(s.steps) + " x " +
+               std::to_string(s.num_vessels()) + " x (" + FormatCount(upper) + " + " +
+               FormatCount(lower) + ") = " + FormatCount(work) + ", is above the cap of " +
+               FormatCount(kMaxTrialWork) + " per trial (hours of solving; m is the lower " +
+               "layer's RK4 steps per prediction step): use fewer steps, vessels or lower " +
+               "substeps, or shorter horizons");
     }
   }
 

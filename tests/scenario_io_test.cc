@@ -9,6 +9,7 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -767,6 +768,83 @@ TEST(InputErrorTest, LongKeysAndValuesAreCutInTheMessage) {
   // Never inside a UTF-8 sequence: "é" is 2 bytes at 119-120.
   EXPECT_EQ(ElideForMessage(std::string(119, 'a') + "\xc3\xa9" + "bbb", 120),
             std::string(119, 'a') + "...(5 more bytes)");
+}
+
+// --- Limits a user means ---------------------------------------------------
+
+// A fleet of n vessels in a tree (the leader sends to 2..8, vessel i - 7 to
+// i), with horizons np/nc.
+json Fleet(int n, int steps, int np, int nc) {
+  json offsets = json::array(), poses = json::array(), edges = json::array();
+  for (int i = 0; i < n; ++i) {
+    const double x = i == 0 ? 0.0 : -(1 + (i - 1) / 8), y = i == 0 ? 0.0 : (i - 1) % 8 - 3.5;
+    offsets.push_back({x, y});
+    poses.push_back({2 + x, 8 + y, 0.5});
+    if (i > 0) edges.push_back({i < 8 ? 1 : i - 6, i + 1});
+  }
+  return {{"steps", steps},
+          {"horizon", {{"np", np}, {"nc", nc}}},
+          {"formation", {{"offsets", offsets}}},
+          {"initial", {{"poses", poses}}},
+          {"topology", {{"edges", edges}, {"backups", json::object()}}}};
+}
+
+TEST(ScenarioLimitsTest, TheCapsAllowWhatAUserMeans) {
+  const Scenario s = ScenarioFromJson(Fleet(50, 1000, 20, 19), "t");
+  EXPECT_EQ(s.num_vessels(), 50);
+  EXPECT_EQ(s.horizon.np, 20);
+  EXPECT_EQ(s.horizon.nc, 19);
+  EXPECT_NO_THROW(ScenarioFromJson(Fleet(kMaxVessels, 100, kMaxHorizon, kMaxControlHorizon), "t"));
+  EXPECT_NO_THROW(ScenarioFromJson(DefaultsWith("steps", kMaxSteps), "t"));
+  EXPECT_NO_THROW(ScenarioFromJson(DefaultsWith("lower.substeps", kMaxLowerSubsteps), "t"));
+  // The finest integrator step allowed: 2 s / 100000.
+  EXPECT_NO_THROW(ScenarioFromJson(json{{"steps", 3}, {"integrator_dt", 2e-5}}, "t"));
+}
+
+TEST(ScenarioLimitsTest, BeyondACapTheErrorNamesIt) {
+  const std::vector<std::tuple<std::string, json, std::string>> cases = {
+      {"steps", 100000, "must be at most 10000 (the cap on steps"},
+      {"horizon.np", 50, "must be at most 30 (the cap on horizon.np"},
+      {"horizon.nc", 21, "must be at most 20 (the cap on horizon.nc"},
+      {"lower.np", 31, "must be at most 30 (the cap on lower.np"},
+      {"lower.substeps", 1000, "must be at most 100 (the cap on lower.substeps"},
+      {"integrator_dt", 1e-10, "(the cap of 100000 RK4 steps per lower-layer period)"},
+      {"integrator_dt", 1e-7, "must be at least dt / lower.substeps / 100000 = 2e-05"},
+  };
+  for (const auto& [path, value, text] : cases) {
+    const InputError e = ExpectInputError(DefaultsWith(path, value));
+    EXPECT_EQ(e.json_path(), path) << value;
+    EXPECT_TRUE(HasSubstr(e.message(), text)) << path;
+  }
+  json many_faults = json::object();
+  many_faults["faults"] = json::array();
+  for (int k = 0; k <= kMaxFaults; ++k) {
+    many_faults["faults"].push_back(
+        {{"type", "bias"}, {"link", {2, 4}}, {"start", 1}, {"end", 2}, {"magnitude", 1}});
+  }
+  EXPECT_TRUE(HasSubstr(ExpectInputError(many_faults).message(), "at most 1000 faults (the cap"));
+  json too_many = Fleet(kMaxVessels + 1, 5, 5, 4);
+  EXPECT_TRUE(HasSubstr(ExpectInputError(too_many).message(), "at most 64 vessels (the cap"));
+}
+
+TEST(ScenarioLimitsTest, TheWholeTrialIsBounded) {
+  // Each value within its cap, the product hours of solving.
+  const InputError work = ExpectInputError(Fleet(64, 10000, 30, 20));
+  EXPECT_EQ(work.json_path(), "");
+  EXPECT_TRUE(HasSubstr(work.message(), "10000 x 64 x (12000 + 12000) = 1.536e+10, is above the "
+                                        "cap of 1e+10 per trial"))
+      << work.message();
+  // Each lower substep multiplies the lower layer's share; CyberShip II's
+  // prediction takes RK4 steps of 0.25 s, 8 per 2-s period.
+  json cs2 = Fleet(64, 2000, 30, 20);
+  cs2["vessel"] = "cybership2";
+  EXPECT_TRUE(HasSubstr(ExpectInputError(cs2).message(), "2000 x 64 x (12000 + 96000)"));
+  // The plant's RK4 steps: a fine step on a long trial of many vessels.
+  json fine = Fleet(64, 10000, 5, 4);
+  fine["integrator_dt"] = 2e-4;  // 10000 steps per period
+  const InputError rk4 = ExpectInputError(fine);
+  EXPECT_EQ(rk4.json_path(), "integrator_dt");
+  EXPECT_TRUE(HasSubstr(rk4.message(), "6.4e+09 RK4 steps")) << rk4.message();
 }
 
 }  // namespace

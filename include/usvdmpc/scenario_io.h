@@ -29,6 +29,27 @@ class InputError : public std::runtime_error {
   std::string file_, json_path_, message_;
 };
 
+// Limits of a scenario: ranges a user means, so that a mistyped file is bad
+// input, named with its cap, rather than hours of work or gigabytes of
+// output. 50 vessels with N_p 20 and N_c 19 are well inside them.
+inline constexpr int kMaxSteps = 10'000;
+inline constexpr int kMaxVessels = 64;
+inline constexpr int kMaxHorizon = 30;         // horizon.np, lower.np
+inline constexpr int kMaxControlHorizon = 20;  // horizon.nc, lower.nc (compiled-in sizes)
+inline constexpr int kMaxLowerSubsteps = 100;
+inline constexpr int kMaxFaults = 1'000;
+inline constexpr int kMaxDetectorWindow = 1'000;
+// RK4 steps of the plant per lower-layer period (integrator_dt >=
+// dt / lower.substeps / this) and per trial, over every vessel.
+inline constexpr double kMaxIntegratorSubsteps = 100'000;
+inline constexpr double kMaxTrialIntegratorSteps = 1e9;
+// The layer solves' work per trial, in units of one residual's derivative
+// with respect to one input of a solve (about a microsecond each on one
+// core, or less): steps x vessels x (N_p N_c^2 + lower.substeps x m x
+// N_p,lower N_c,lower^2), m the lower layer's RK4 steps per prediction step.
+// 1e10 is a trial of a few hours.
+inline constexpr double kMaxTrialWork = 1e10;
+
 // The scenario document with every default of SPEC §15 (integrator_dt,
 // lower.np and lower.nc are null: derived). It doubles as the schema that
 // paths are checked against.
