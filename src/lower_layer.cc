@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "layer_common.h"
@@ -284,7 +285,9 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
 
 LowerLayerSolver::~LowerLayerSolver() = default;
 
-void LowerLayerSolver::Solve(const LowerLayerProblem& problem, LowerLayerSolution* solution) {
+void LowerLayerSolver::Solve(const LowerLayerProblem& problem,
+                             LowerLayerSolution* solution,
+                             InjectedFault inject) {
   const auto t0 = std::chrono::steady_clock::now();
   Impl& im = *impl_;
   im.data.problem = &problem;
@@ -298,6 +301,8 @@ void LowerLayerSolver::Solve(const LowerLayerProblem& problem, LowerLayerSolutio
   im.problem->Solve(im.solver_options, &im.result);
 
   solution->status = internal::StatusOf(im.result.termination);
+  if (inject == InjectedFault::kFailure) solution->status = SolveStatus::kFailure;
+  if (inject == InjectedFault::kNonFinite) x[0] = std::numeric_limits<double>::quiet_NaN();
   solution->iterations = im.result.iterations;
   solution->inputs.resize(nc);
   bool finite = true;

@@ -181,7 +181,7 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s, const TrialOutcome& outcome)
   const bool excursions_ok = !m.unrecovered() && m.longest_excursion() <= c.recover_within;
   m.success = !m.diverged && n == s.steps && m.converged_step &&
               *m.converged_step <= c.settle_within && excursions_ok &&
-              m.final_formation_error <= c.tolerance;
+              m.final_formation_error <= c.tolerance && outcome.vessels_on_fallback == 0;
   return m;
 }
 

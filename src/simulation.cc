@@ -1,6 +1,7 @@
 #include "usvdmpc/simulation.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -65,6 +66,8 @@ struct FleetSimulation::Impl {
   int t = 0;
   bool diverged = false;
   TrialResult result;
+  // Per vessel and layer (upper, lower): a solve that did not fail.
+  std::vector<std::array<bool, 2>> solved;
   bool clock_started = false;
   double step_cpu0 = 0.0, step_wall0 = 0.0;
 
@@ -78,6 +81,7 @@ struct FleetSimulation::Impl {
     upper_solver = &ws->upper(context.upper);
     lower_solver = &ws->lower(model, context.lower);
     n = s.num_vessels();
+    solved.assign(n, {false, false});
     // Before step 0 (SPEC D16): every vessel has accepted every sender's
     // initial message, on active and backup links alike.
     fleet.reserve(n);
@@ -102,10 +106,15 @@ struct FleetSimulation::Impl {
     }
   }
 
+  InjectedFault Injected(int i, Layer layer) const {
+    return options.inject_solve ? (*options.inject_solve)(i, t, layer) : InjectedFault::kNone;
+  }
+
   void RecordSolve(double us, int iterations, SolveStatus status, LayerSolveRecord* rec, int i,
                    Layer layer) {
     rec->solve_us.push_back(us);
     rec->iterations += iterations;
+    if (status != SolveStatus::kFailure) solved[i][layer == Layer::kUpper ? 0 : 1] = true;
     if (status == SolveStatus::kNoConvergence) ++rec->not_converged;
     if (status == SolveStatus::kFailure) {
       ++rec->failures;
@@ -121,8 +130,8 @@ struct FleetSimulation::Impl {
   // SPEC §6.2 steps 3-5 for every vessel.
   void PlanAll() {
     for (int i = 0; i < n; ++i) {
-      const UpperLayerSolution& u =
-          fleet[i].Plan(t, plant.state(i).pose, upper_solver, options.observe_upper);
+      const UpperLayerSolution& u = fleet[i].Plan(t, plant.state(i).pose, upper_solver,
+                                                  options.observe_upper, Injected(i, Layer::kUpper));
       RecordSolve(u.solve_us, u.iterations, u.status, &result.upper, i, Layer::kUpper);
       result.upper.max_terminal_residual =
           std::max(result.upper.max_terminal_residual, u.terminal_residual);
@@ -154,7 +163,8 @@ struct FleetSimulation::Impl {
     for (int q = 0; q < s.lower.substeps; ++q) {
       for (int i = 0; i < n; ++i) {
         const LowerLayerSolution& l =
-            fleet[i].Control(t, q, plant.lower_velocity(i), lower_solver, options.observe_lower);
+            fleet[i].Control(t, q, plant.lower_velocity(i), lower_solver, options.observe_lower,
+                             Injected(i, Layer::kLower));
         RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower);
       }
       for (int i = 0; i < n; ++i) {
@@ -278,6 +288,9 @@ struct FleetSimulation::Impl {
     outcome.declarations = &declarations;
     outcome.diverged = diverged;
     for (int i = 1; i < n; ++i) outcome.isolated_vessels += fleet[i].HasHealthySender() ? 0 : 1;
+    if (result.steps_run > 0) {
+      for (int i = 0; i < n; ++i) outcome.vessels_on_fallback += solved[i][0] && solved[i][1] ? 0 : 1;
+    }
     result.metrics = ComputeTrialMetrics(s, outcome);
     return std::move(result);
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "layer_common.h"
 #include "usvdmpc/kinematics.h"
@@ -179,7 +180,9 @@ UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
 
 UpperLayerSolver::~UpperLayerSolver() = default;
 
-void UpperLayerSolver::Solve(const UpperLayerProblem& problem, UpperLayerSolution* solution) {
+void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
+                             UpperLayerSolution* solution,
+                             InjectedFault inject) {
   Impl& im = *impl_;
   // Building a structure's problem is a one-off set-up of the workspace, like
   // the constructor, and stays outside solve_us.
@@ -197,6 +200,8 @@ void UpperLayerSolver::Solve(const UpperLayerProblem& problem, UpperLayerSolutio
   st.problem->Solve(im.solver_options, &im.result);
 
   solution->status = internal::StatusOf(im.result.termination);
+  if (inject == InjectedFault::kFailure) solution->status = SolveStatus::kFailure;
+  if (inject == InjectedFault::kNonFinite) x[0] = std::numeric_limits<double>::quiet_NaN();
   solution->iterations = im.result.iterations;
   solution->inputs.resize(nc);
   bool finite = true;

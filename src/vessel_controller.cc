@@ -135,7 +135,8 @@ void VesselController::Compensate(const Eigen::Vector3d& measured_pose) {
 const UpperLayerSolution& VesselController::Plan(int t,
                                                  const Eigen::Vector3d& measured_pose,
                                                  UpperLayerSolver* solver,
-                                                 const UpperObserver* observer) {
+                                                 const UpperObserver* observer,
+                                                 InjectedFault inject) {
   const Scenario& s = *c_->scenario;
   const int np = c_->upper.np;
   UpperLayerProblem& p = upper_problem_;
@@ -162,7 +163,7 @@ const UpperLayerSolution& VesselController::Plan(int t,
   p.neighbours.resize(used);
   p.warm_start = upper_warm_;
   if (observer) (*observer)(index_, t, p);
-  solver->Solve(p, &upper_);
+  solver->Solve(p, &upper_, inject);
 
   // Warm start for t+1: the solution shifted by one, last input repeated.
   const int nc = static_cast<int>(upper_.inputs.size());
@@ -258,7 +259,8 @@ const LowerLayerSolution& VesselController::Control(int t,
                                                     int q,
                                                     const Eigen::Vector3d& measured_nu,
                                                     LowerLayerSolver* solver,
-                                                    const LowerObserver* observer) {
+                                                    const LowerObserver* observer,
+                                                    InjectedFault inject) {
   const Scenario& s = *c_->scenario;
   const double h = c_->lower.dt_s;
   LowerLayerProblem& p = lower_problem_;
@@ -276,7 +278,7 @@ const LowerLayerSolution& VesselController::Control(int t,
   p.tau_eq = c_->InputReferenceFor(p.nu_ref[1]);
   p.warm_start = lower_warm_;
   if (observer) (*observer)(index_, t, p);
-  solver->Solve(p, &lower_);
+  solver->Solve(p, &lower_, inject);
   const int nc = static_cast<int>(lower_.inputs.size());
   for (int k = 0; k < nc; ++k) lower_warm_[k] = lower_.inputs[std::min(k + 1, nc - 1)];
   return lower_;

@@ -262,6 +262,21 @@ TEST(MetricsTest, IsolatedVesselsAreReportedBesideSuccess) {
   EXPECT_TRUE(m.success);  // an isolated fleet can look in formation
 }
 
+TEST(MetricsTest, AVesselOnItsFallbackAloneIsNeverASuccess) {
+  const Scenario s = TwentyStepsWithOneFault();
+  TrialOutcome outcome;
+  const std::vector<double> e = Series({});
+  const std::vector<Declaration> none;
+  outcome.formation_error = &e;
+  outcome.declarations = &none;
+  ASSERT_TRUE(ComputeTrialMetrics(s, outcome).success);
+  outcome.vessels_on_fallback = 1;  // every solve of one of its layers failed
+  const TrialMetrics m = ComputeTrialMetrics(s, outcome);
+  EXPECT_FALSE(m.success);
+  EXPECT_FALSE(m.diverged);
+  EXPECT_EQ(m.final_formation_error, e.back());
+}
+
 TEST(MetricsTest, PercentilesInterpolateLinearly) {
   const std::vector<double> v{4, 1, 3, 2, 5};
   EXPECT_DOUBLE_EQ(Percentile(v, 0.5), 3.0);

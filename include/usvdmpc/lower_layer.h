@@ -80,7 +80,10 @@ class LowerLayerSolver {
   const LowerLayerOptions& options() const { return options_; }
   const VesselModel& model() const { return model_; }
 
-  void Solve(const LowerLayerProblem& problem, LowerLayerSolution* solution);
+  // As UpperLayerSolver::Solve: a failure falls back on the warm start.
+  void Solve(const LowerLayerProblem& problem,
+             LowerLayerSolution* solution,
+             InjectedFault inject = InjectedFault::kNone);
 
  private:
   struct Impl;

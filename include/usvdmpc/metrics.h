@@ -80,9 +80,13 @@ struct TrialOutcome {
   const std::vector<Declaration>* declarations = nullptr;
   bool diverged = false;  // non-finite state, reference or E, or E above `diverged`
   int isolated_vessels = 0;
+  // Vessels whose every solve of a layer failed: they ran on the fallback
+  // (the warm start) alone, so the trial is not a success whatever E did.
+  int vessels_on_fallback = 0;
 };
 
-// SPEC §11 from the formation error series and the declarations.
+// SPEC §11 from the formation error series and the declarations; a trial
+// with a vessel on its fallback alone is not a success.
 TrialMetrics ComputeTrialMetrics(const Scenario& scenario, const TrialOutcome& outcome);
 
 // Shorthand for tests and callers without isolated vessels.

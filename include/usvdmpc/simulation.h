@@ -35,6 +35,12 @@ struct TrialOptions {
   // benchmarks record their instances with them (bench_instances.h).
   const std::function<void(int, int, const UpperLayerProblem&)>* observe_upper = nullptr;
   const std::function<void(int, int, const LowerLayerProblem&)>* observe_lower = nullptr;
+  // Test-only fault injection: called before each layer solve with the
+  // vessel (0-based), the step and the layer; what it returns is injected
+  // into that solve (solve_status.h). The solver falls back on its warm
+  // start, the failure is counted and logged as a solver_failure event, and
+  // the trial carries on. Null (the default) costs one branch.
+  const std::function<InjectedFault(int, int, Layer)>* inject_solve = nullptr;
 };
 
 struct ResidualRecord {

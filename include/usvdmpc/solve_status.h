@@ -11,4 +11,10 @@ enum class SolveStatus {
 
 const char* ToString(SolveStatus s);
 
+// Test-only: a fault injected into one solve (TrialOptions::inject_solve).
+// kFailure makes the solver report a failure; kNonFinite overwrites its
+// result with NaN, which the solver's own finiteness check must catch.
+// Either way the solver then applies its fallback, as on a real failure.
+enum class InjectedFault { kNone, kFailure, kNonFinite };
+
 }  // namespace usvdmpc

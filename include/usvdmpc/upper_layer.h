@@ -105,8 +105,11 @@ class UpperLayerSolver {
   const UpperLayerOptions& options() const { return options_; }
 
   // Solves problem F_i. Never throws on a numerical failure: the status says
-  // so and the solution then holds the warm start, rolled out.
-  void Solve(const UpperLayerProblem& problem, UpperLayerSolution* solution);
+  // so and the solution then holds the warm start, rolled out. `inject`
+  // (tests only) makes this solve fail.
+  void Solve(const UpperLayerProblem& problem,
+             UpperLayerSolution* solution,
+             InjectedFault inject = InjectedFault::kNone);
 
  private:
   struct Impl;

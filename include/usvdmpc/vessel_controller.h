@@ -87,10 +87,12 @@ class VesselController {
   void Compensate(const Eigen::Vector3d& measured_pose);
   // Steps 3-5: problem F_i, the assumed trajectory z^a(.|t+1) and the
   // message of step t.
+  // `inject` (tests only) is handed to the solver.
   const UpperLayerSolution& Plan(int t,
                                  const Eigen::Vector3d& measured_pose,
                                  UpperLayerSolver* solver,
-                                 const UpperObserver* observer);
+                                 const UpperObserver* observer,
+                                 InjectedFault inject = InjectedFault::kNone);
   // Step 6: a message from links()[link] sent at t (nullopt: nothing
   // arrived). Returns the residual it was verified with, if one was computed.
   std::optional<double> Receive(int t,
@@ -106,7 +108,8 @@ class VesselController {
                                     int q,
                                     const Eigen::Vector3d& measured_nu,
                                     LowerLayerSolver* solver,
-                                    const LowerObserver* observer);
+                                    const LowerObserver* observer,
+                                    InjectedFault inject = InjectedFault::kNone);
 
   int index() const { return index_; }
   const Message& outbox() const { return outbox_; }
