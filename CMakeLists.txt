@@ -66,6 +66,10 @@ add_executable(usvdmpc_cli ${USVDMPC_CLI_SOURCES})
 set_target_properties(usvdmpc_cli PROPERTIES OUTPUT_NAME usvdmpc
                       RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 target_link_libraries(usvdmpc_cli PRIVATE usvdmpc::usvdmpc)
+# The CLI quiets Ceres' logging (glog, a dependency of Ceres::ceres).
+if(TARGET glog::glog)
+  target_link_libraries(usvdmpc_cli PRIVATE glog::glog)
+endif()
 target_compile_options(usvdmpc_cli PRIVATE ${USVDMPC_WARNINGS})
 
 if(USVDMPC_BUILD_TESTS)

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <glog/logging.h>
+
 #include "common.h"
 #include "usvdmpc/scenario_io.h"
 
@@ -22,10 +24,24 @@ const char* kUsage =
     "\n"
     "Exit status: 0 success, 2 bad input, 1 internal failure.\n";
 
+// Ceres logs through glog: uninitialised, glog prefixes every line with
+// "Logging before InitGoogleLogging() is written to STDERR", and Ceres logs
+// each failed solve at ERROR ("Terminating: Number of consecutive invalid
+// steps ..."). A failed solve is counted and recorded as a solver_failure
+// event, its fallback applied: those lines are noise, hundreds of them in a
+// sweep. Only FATAL (a broken invariant, which aborts) is printed, and no
+// log file is written.
+void QuietSolverLogging(const char* program) {
+  FLAGS_logtostderr = true;
+  FLAGS_minloglevel = google::GLOG_FATAL;
+  google::InitGoogleLogging(program);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   using namespace usvdmpc::cli;
+  QuietSolverLogging(argc > 0 ? argv[0] : "usvdmpc");
   std::vector<std::string> args(argv + 1, argv + argc);
   if (args.empty() || IsHelp(args[0]) || args[0] == "help") {
     std::fputs(kUsage, args.empty() ? stderr : stdout);
