@@ -1,6 +1,7 @@
 #include "usvdmpc/scenario_io.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -654,6 +655,61 @@ TEST_F(WriteJsonAtomicallyTest, FailureLeavesNothingBehind) {
   EXPECT_EQ(names, std::vector<std::string>{"blocker"});
 }
 
+TEST_F(WriteJsonAtomicallyTest, NeverReplacesANonRegularFile) {
+  const fs::path fifo = dir_ / "fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_THROW(WriteJsonAtomically(fifo.string(), json::object()), std::runtime_error);
+  EXPECT_TRUE(fs::is_fifo(fifo));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 1);
+}
+
+// The InputError CheckOutputFiles throws, or a failure.
+InputError OutputError(const std::vector<std::string>& outputs,
+                       const std::vector<std::string>& inputs) {
+  try {
+    CheckOutputFiles(outputs, inputs);
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no InputError for output " << outputs[0];
+  return InputError("", "", "");
+}
+
+using CheckOutputFilesTest = TempDirTest;
+
+TEST_F(CheckOutputFilesTest, AnInputByPathOrInodeIsRefused) {
+  const std::string input = WriteFile("in.json", "{}");
+  const fs::path link = dir_ / "link.json";
+  fs::create_hard_link(input, link);
+  fs::create_directories(dir_ / "sub");
+  EXPECT_TRUE(HasSubstr(OutputError({input}, {input}).message(), "is also an input"));
+  EXPECT_TRUE(HasSubstr(OutputError({link.string()}, {input}).message(), "is also an input"));
+  EXPECT_TRUE(HasSubstr(OutputError({(dir_ / "sub" / ".." / "in.json").string()}, {input}).message(),
+                        "is also an input"));
+  EXPECT_NO_THROW(CheckOutputFiles({(dir_ / "out.json").string(), "-"}, {input, "-"}));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 3);
+}
+
+TEST_F(CheckOutputFilesTest, TwoOutputsThatAreOneFileAreRefused) {
+  const std::string out = (dir_ / "out.json").string();
+  EXPECT_TRUE(HasSubstr(OutputError({out, out}, {}).message(), "another output"));
+  EXPECT_TRUE(HasSubstr(OutputError({out, (dir_ / "." / "out.json").string()}, {}).message(),
+                        "another output"));
+}
+
+TEST_F(CheckOutputFilesTest, DirectoriesDevicesAndUnwritablePlacesAreRefused) {
+  fs::create_directories(dir_ / "sub");
+  const fs::path fifo = dir_ / "fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_TRUE(HasSubstr(OutputError({(dir_ / "sub").string()}, {}).message(), "directory"));
+  EXPECT_TRUE(HasSubstr(OutputError({"/dev/null"}, {}).message(), "device"));
+  EXPECT_TRUE(HasSubstr(OutputError({fifo.string()}, {}).message(), "not a regular file"));
+  EXPECT_TRUE(HasSubstr(OutputError({(dir_ / "no" / "x.json").string()}, {}).message(),
+                        "no such directory"));
+  EXPECT_TRUE(HasSubstr(OutputError({"/proc/usvdmpc_test.json"}, {}).message(), "cannot write"));
+  // The probe file is gone again.
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 2);
+}
 
 // --- Hostile JSON text --------------------------------------------------
 

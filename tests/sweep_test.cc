@@ -16,6 +16,7 @@
 #include <map>
 #include <mutex>
 
+#include "usvdmpc/rng.h"
 #include "usvdmpc/run_output.h"
 #include "usvdmpc/scenario_io.h"
 #include "usvdmpc/summary.h"
@@ -287,6 +288,33 @@ TEST(SweepDrawsTest, UniformIntReachesBothBounds) {
   std::set<int> seen;
   for (uint64_t k = 0; k < 200; ++k) seen.insert(DrawValues(spec, k)[0].get<int>());
   EXPECT_EQ(seen, (std::set<int>{4, 5, 6}));
+}
+
+TEST(SweepDrawsTest, UniformIntOverTheFullInt64RangeDoesNotOverflow) {
+  // The range hi - lo + 1 is 2^64 here: computed in signed arithmetic it
+  // overflows (UBSan), and the midpoint ValidateSweep probes overflows too.
+  const int64_t lo = std::numeric_limits<int64_t>::min(), hi = std::numeric_limits<int64_t>::max();
+  Rng rng(1, 2, StreamKind::kDraws);
+  bool negative = false, positive = false;
+  for (int i = 0; i < 200; ++i) {
+    const int64_t x = rng.UniformInt(lo, hi);
+    negative = negative || x < 0;
+    positive = positive || x > 0;
+  }
+  EXPECT_TRUE(negative && positive);
+  for (int i = 0; i < 50; ++i) {
+    const int64_t top = rng.UniformInt(hi - 1, hi), bottom = rng.UniformInt(lo, lo + 1);
+    EXPECT_TRUE(top == hi - 1 || top == hi);
+    EXPECT_TRUE(bottom == lo || bottom == lo + 1);
+    EXPECT_EQ(rng.UniformInt(hi, hi), hi);
+  }
+  const SweepSpec spec = Parse(R"({"scenario": "paper_faults.json", "seed": 5, "trials": 1,
+      "random": {"faults[0].start": {"uniform_int": [-9223372036854775808, 9223372036854775807]}}})");
+  EXPECT_TRUE(DrawValues(spec, 0)[0].is_number_integer());
+  // Out of the scenario's range, so bad input, named: not undefined behaviour.
+  const InputError e = ExpectSweepError(R"({"scenario": "paper_faults.json", "seed": 5, "trials": 1,
+      "random": {"faults[0].start": {"uniform_int": [-9223372036854775808, 9223372036854775807]}}})");
+  EXPECT_TRUE(HasSubstr(e.json_path(), "random[\"faults[0].start\"]")) << e.what();
 }
 
 TEST(SweepDrawsTest, ChoiceEdgesDrawsOnlyLinksOfTheBaseTopology) {
