@@ -4,6 +4,7 @@ project(usvdmpc VERSION 0.1.0 LANGUAGES CXX)
 option(USVDMPC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(USVDMPC_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 option(USVDMPC_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(USVDMPC_BUILD_FUZZERS "Build the readers' libFuzzer target with clang, when clang is found" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -92,6 +93,31 @@ if(USVDMPC_BUILD_TESTS)
     add_test(NAME ${name} COMMAND bash ${script} $<TARGET_FILE:usvdmpc_cli> ${CMAKE_CURRENT_SOURCE_DIR})
     set_tests_properties(${name} PROPERTIES TIMEOUT 600)
   endforeach()
+
+  # The readers' fuzz target (tests/fuzz/): libFuzzer needs clang, so it is
+  # its own small project, built with clang beside this one; `ctest -L fuzz`
+  # runs it for a bounded time.
+  if(USVDMPC_BUILD_FUZZERS)
+    find_program(USVDMPC_CLANGXX NAMES clang++-14 clang++)
+  endif()
+  if(USVDMPC_BUILD_FUZZERS AND USVDMPC_CLANGXX)
+    include(ExternalProject)
+    ExternalProject_Add(usvdmpc_fuzz
+      SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/tests/fuzz
+      BINARY_DIR ${CMAKE_CURRENT_BINARY_DIR}/fuzz
+      CMAKE_ARGS -DCMAKE_CXX_COMPILER=${USVDMPC_CLANGXX} -DCMAKE_BUILD_TYPE=RelWithDebInfo
+                 -DUSVDMPC_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}
+      INSTALL_COMMAND ""
+      BUILD_ALWAYS ON)
+    add_test(NAME fuzz_readers
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/fuzz/run_fuzz.sh
+                     ${CMAKE_CURRENT_BINARY_DIR}/fuzz/readers_fuzz ${CMAKE_CURRENT_SOURCE_DIR}
+                     ${CMAKE_CURRENT_BINARY_DIR}/fuzz 60)
+    set_tests_properties(fuzz_readers PROPERTIES LABELS fuzz TIMEOUT 300)
+    message(STATUS "usvdmpc: ${USVDMPC_CLANGXX} found: the fuzz target is built (ctest -L fuzz)")
+  elseif(USVDMPC_BUILD_FUZZERS)
+    message(STATUS "usvdmpc: no clang++: the fuzz target is not built")
+  endif()
 endif()
 
 if(USVDMPC_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)

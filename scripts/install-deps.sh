@@ -11,6 +11,8 @@ packages=(
   # Optional parts, found at configure time; installed so that their tests run:
   # MPI ranks for sweeps (usvdmpc sweep --mpi).
   libopenmpi-dev openmpi-bin
+  # The readers' libFuzzer target (tests/fuzz/, ctest -L fuzz).
+  clang-14 libclang-rt-14-dev
 )
 
 missing=()
