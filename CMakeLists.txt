@@ -10,6 +10,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+include(GNUInstallDirs)
 
 find_package(Ceres 2.0 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -39,7 +40,8 @@ add_library(usvdmpc ${USVDMPC_SOURCES} ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc
 add_library(usvdmpc::usvdmpc ALIAS usvdmpc)
 target_compile_features(usvdmpc PUBLIC cxx_std_20)
 target_include_directories(usvdmpc PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(usvdmpc
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE Ceres::ceres OpenMP::OpenMP_CXX)
@@ -90,9 +92,17 @@ if(USVDMPC_BUILD_TESTS)
   file(GLOB USVDMPC_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.sh)
   foreach(script ${USVDMPC_SCRIPT_TESTS})
     get_filename_component(name ${script} NAME_WE)
-    add_test(NAME ${name} COMMAND bash ${script} $<TARGET_FILE:usvdmpc_cli> ${CMAKE_CURRENT_SOURCE_DIR})
+    add_test(NAME ${name}
+             COMMAND bash ${script} $<TARGET_FILE:usvdmpc_cli> ${CMAKE_CURRENT_SOURCE_DIR}
+                     ${CMAKE_BINARY_DIR})
     set_tests_properties(${name} PROPERTIES TIMEOUT 600)
   endforeach()
+  # The consumer project links the installed library: under the sanitizers
+  # it needs their runtime too.
+  if(USVDMPC_SANITIZERS)
+    set_tests_properties(consumer_test PROPERTIES
+      ENVIRONMENT "USVDMPC_CONSUMER_FLAGS=-fsanitize=address,undefined")
+  endif()
 
   # The readers' fuzz target (tests/fuzz/): libFuzzer needs clang, so it is
   # its own small project, built with clang beside this one; `ctest -L fuzz`
@@ -119,6 +129,41 @@ if(USVDMPC_BUILD_TESTS)
     message(STATUS "usvdmpc: no clang++: the fuzz target is not built")
   endif()
 endif()
+
+# Installation: the library with its public headers and the exported target
+# usvdmpc::usvdmpc (find_package(usvdmpc)), and the CLI.
+include(CMakePackageConfigHelpers)
+set(USVDMPC_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/usvdmpc)
+install(TARGETS usvdmpc EXPORT usvdmpcTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS usvdmpc_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/usvdmpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT usvdmpcTargets NAMESPACE usvdmpc:: DESTINATION ${USVDMPC_CMAKE_DIR})
+if(MPI_CXX_FOUND)
+  set(USVDMPC_FIND_MPI "find_dependency(MPI COMPONENTS CXX)")
+endif()
+# A static library's private dependencies are linked by whoever links it,
+# so the config finds them too.
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake.in [=[
+@PACKAGE_INIT@
+include(CMakeFindDependencyMacro)
+find_dependency(Eigen3 3.3 NO_MODULE)
+find_dependency(nlohmann_json 3.9)
+find_dependency(Ceres 2.0)
+find_dependency(OpenMP COMPONENTS CXX)
+@USVDMPC_FIND_MPI@
+include("${CMAKE_CURRENT_LIST_DIR}/usvdmpcTargets.cmake")
+check_required_components(usvdmpc)
+]=])
+configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake.in
+                              ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake
+                              INSTALL_DESTINATION ${USVDMPC_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfigVersion.cmake
+        DESTINATION ${USVDMPC_CMAKE_DIR})
 
 if(USVDMPC_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   find_package(benchmark REQUIRED)

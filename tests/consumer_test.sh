@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# The library as a user links it: `cmake --install` of this build into a
+# temporary prefix (library, public headers, the exported usvdmpc::usvdmpc
+# target with its config and version files, and the CLI), then the project
+# in tests/consumer/ finds it with find_package(usvdmpc), builds and runs.
+#   bash tests/consumer_test.sh CLI SOURCE_DIR BUILD_DIR
+# USVDMPC_CONSUMER_FLAGS: extra compiler and linker flags for the consumer
+# (the sanitizers, for a sanitizer build).
+set -euo pipefail
+src=$2
+build=$3
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+prefix=$tmp/prefix
+
+cmake --install "$build" --prefix "$prefix" > "$tmp/install.log"
+for f in include/usvdmpc/scenario_io.h include/usvdmpc/simulation.h \
+         lib/cmake/usvdmpc/usvdmpcConfig.cmake lib/cmake/usvdmpc/usvdmpcConfigVersion.cmake \
+         lib/cmake/usvdmpc/usvdmpcTargets.cmake bin/usvdmpc; do
+  [[ -e $prefix/$f ]] || { echo "FAIL: not installed: $f"; cat "$tmp/install.log"; exit 1; }
+done
+ls "$prefix"/lib*/libusvdmpc.* > /dev/null || { echo "FAIL: no library installed"; exit 1; }
+# Nothing of the tests or benchmarks is installed.
+if find "$prefix" -name '*testing*' -o -name '*bench*' | grep -q .; then
+  echo "FAIL: test or benchmark files installed"; exit 1
+fi
+"$prefix/bin/usvdmpc" validate "$src/experiments/paper.json"
+
+flags=${USVDMPC_CONSUMER_FLAGS:-}
+cmake -S "$src/tests/consumer" -B "$tmp/build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
+  -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="$flags" \
+  > "$tmp/configure.log" || { cat "$tmp/configure.log"; exit 1; }
+grep "consumer: found usvdmpc" "$tmp/configure.log"
+cmake --build "$tmp/build" > "$tmp/build.log" || { cat "$tmp/build.log"; exit 1; }
+"$tmp/build/consumer" "$src/experiments/paper.json"
+# A version the installed package does not satisfy is refused.
+mkdir "$tmp/too_new"
+sed 's/usvdmpc 0.1 REQUIRED/usvdmpc 9.0 REQUIRED/' "$src/tests/consumer/CMakeLists.txt" \
+  > "$tmp/too_new/CMakeLists.txt"
+cp "$src/tests/consumer/consumer.cc" "$tmp/too_new/"
+if cmake -S "$tmp/too_new" -B "$tmp/too_new/build" -DCMAKE_PREFIX_PATH="$prefix" > /dev/null 2>&1; then
+  echo "FAIL: find_package(usvdmpc 9.0) accepted version 0.1"; exit 1
+fi
+echo "consumer_test: installed, found, built and ran"
