@@ -21,8 +21,9 @@ find_package(MPI COMPONENTS CXX)
 
 set(USVDMPC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow)
 if(USVDMPC_SANITIZERS)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # No recovery: the first finding fails the test that made it.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
 endif()
 
 # Build provenance for the summaries' `meta` (SPEC §13).
@@ -47,7 +48,11 @@ target_link_libraries(usvdmpc
   PRIVATE Ceres::ceres OpenMP::OpenMP_CXX)
 # Residual jets of the largest layer problems stay on the stack (no heap
 # allocation per cost evaluation); see bench/README.md for the measurement.
-target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)
+# The one performance option of the build: off under the sanitizers, whose
+# heap checks then see the jets.
+if(NOT USVDMPC_SANITIZERS)
+  target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)
+endif()
 target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
 if(MPI_CXX_FOUND)
   target_compile_definitions(usvdmpc PRIVATE USVDMPC_HAVE_MPI=1)
