@@ -237,6 +237,20 @@ expect_input_error "100000 steps" "steps: must be at most 10000 (the cap on step
   run "$tmp/s.json" --set steps=100000 --quiet
 rm -f "$tmp/fleet.json"
 
+# The largest accepted windows (INT_MAX) run and give sane metrics; under
+# the sanitizers an overflow would abort the run.
+"$cli" run "$tmp/s.json" --quiet --set steps=6 --set success.recover_within=2147483647 \
+  --set success.hold=2147483647 --set success.settle_within=2147483647 \
+  --set 'faults=[{"type": "bias", "link": [2, 4], "start": 2, "end": 2147483647, "magnitude": 1}]' \
+  --out "$tmp/int_max.json"
+rc=$?
+check "INT_MAX windows: exit $rc, metrics written" "[[ $rc -eq 0 ]] && $py"' -c "
+import json, sys
+m = json.load(open(sys.argv[1]))[\"metrics\"]
+f = m[\"faults\"][0]
+sys.exit(0 if f[\"out_of_band_steps\"] >= 0 and f[\"out_of_band_steps\"] <= 4 else 1)" "$tmp/int_max.json"'
+rm -f "$tmp/int_max.json"
+
 # Invalid UTF-8 in --set: refused before running, nothing written.
 expect_refused "--set name=\\xff" run "$tmp/s.json" --set name=$'\xff' --out "$tmp/x.json"
 expect_input_error "--set name=\\xff names the byte" "--set: the argument is not valid UTF-8 (byte 6)" \
