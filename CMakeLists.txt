@@ -4,11 +4,13 @@ project(usvdmpc VERSION 0.1.0 LANGUAGES CXX)
 option(USVDMPC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(USVDMPC_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 option(USVDMPC_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(USVDMPC_BUILD_FUZZERS "Build the readers' libFuzzer target with clang, when clang is found" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+include(GNUInstallDirs)
 
 find_package(Ceres 2.0 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -31,8 +33,9 @@ find_package(MPI COMPONENTS CXX)
 
 set(USVDMPC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow)
 if(USVDMPC_SANITIZERS)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # No recovery: the first finding fails the test that made it.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
 endif()
 
 # Build provenance for the summaries' `meta` (SPEC §13).
@@ -50,13 +53,18 @@ add_library(usvdmpc ${USVDMPC_SOURCES} ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc
 add_library(usvdmpc::usvdmpc ALIAS usvdmpc)
 target_compile_features(usvdmpc PUBLIC cxx_std_20)
 target_include_directories(usvdmpc PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(usvdmpc
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE Ceres::ceres OpenMP::OpenMP_CXX ${USVDMPC_NLOPT_TARGET})
 # Residual jets of the largest layer problems stay on the stack (no heap
 # allocation per cost evaluation); see bench/README.md for the measurement.
-target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)
+# The one performance option of the build: off under the sanitizers, whose
+# heap checks then see the jets.
+if(NOT USVDMPC_SANITIZERS)
+  target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)
+endif()
 target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
 if(MPI_CXX_FOUND)
   target_compile_definitions(usvdmpc PRIVATE USVDMPC_HAVE_MPI=1)
@@ -78,6 +86,10 @@ add_executable(usvdmpc_cli ${USVDMPC_CLI_SOURCES})
 set_target_properties(usvdmpc_cli PROPERTIES OUTPUT_NAME usvdmpc
                       RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 target_link_libraries(usvdmpc_cli PRIVATE usvdmpc::usvdmpc)
+# The CLI quiets Ceres' logging (glog, a dependency of Ceres::ceres).
+if(TARGET glog::glog)
+  target_link_libraries(usvdmpc_cli PRIVATE glog::glog)
+endif()
 target_compile_options(usvdmpc_cli PRIVATE ${USVDMPC_WARNINGS})
 
 if(USVDMPC_BUILD_TESTS)
@@ -97,10 +109,78 @@ if(USVDMPC_BUILD_TESTS)
   file(GLOB USVDMPC_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.sh)
   foreach(script ${USVDMPC_SCRIPT_TESTS})
     get_filename_component(name ${script} NAME_WE)
-    add_test(NAME ${name} COMMAND bash ${script} $<TARGET_FILE:usvdmpc_cli> ${CMAKE_CURRENT_SOURCE_DIR})
+    add_test(NAME ${name}
+             COMMAND bash ${script} $<TARGET_FILE:usvdmpc_cli> ${CMAKE_CURRENT_SOURCE_DIR}
+                     ${CMAKE_BINARY_DIR})
     set_tests_properties(${name} PROPERTIES TIMEOUT 600)
   endforeach()
+  # The consumer project links the installed library: under the sanitizers
+  # it needs their runtime too.
+  if(USVDMPC_SANITIZERS)
+    set_tests_properties(consumer_test PROPERTIES
+      ENVIRONMENT "USVDMPC_CONSUMER_FLAGS=-fsanitize=address,undefined")
+  endif()
+
+  # The readers' fuzz target (tests/fuzz/): libFuzzer needs clang, so it is
+  # its own small project, built with clang beside this one; `ctest -L fuzz`
+  # runs it for a bounded time.
+  if(USVDMPC_BUILD_FUZZERS)
+    find_program(USVDMPC_CLANGXX NAMES clang++-14 clang++)
+  endif()
+  if(USVDMPC_BUILD_FUZZERS AND USVDMPC_CLANGXX)
+    include(ExternalProject)
+    ExternalProject_Add(usvdmpc_fuzz
+      SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/tests/fuzz
+      BINARY_DIR ${CMAKE_CURRENT_BINARY_DIR}/fuzz
+      CMAKE_ARGS -DCMAKE_CXX_COMPILER=${USVDMPC_CLANGXX} -DCMAKE_BUILD_TYPE=RelWithDebInfo
+                 -DUSVDMPC_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}
+      INSTALL_COMMAND ""
+      BUILD_ALWAYS ON)
+    add_test(NAME fuzz_readers
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/fuzz/run_fuzz.sh
+                     ${CMAKE_CURRENT_BINARY_DIR}/fuzz/readers_fuzz ${CMAKE_CURRENT_SOURCE_DIR}
+                     ${CMAKE_CURRENT_BINARY_DIR}/fuzz 60)
+    set_tests_properties(fuzz_readers PROPERTIES LABELS fuzz TIMEOUT 300)
+    message(STATUS "usvdmpc: ${USVDMPC_CLANGXX} found: the fuzz target is built (ctest -L fuzz)")
+  elseif(USVDMPC_BUILD_FUZZERS)
+    message(STATUS "usvdmpc: no clang++: the fuzz target is not built")
+  endif()
 endif()
+
+# Installation: the library with its public headers and the exported target
+# usvdmpc::usvdmpc (find_package(usvdmpc)), and the CLI.
+include(CMakePackageConfigHelpers)
+set(USVDMPC_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/usvdmpc)
+install(TARGETS usvdmpc EXPORT usvdmpcTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS usvdmpc_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/usvdmpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT usvdmpcTargets NAMESPACE usvdmpc:: DESTINATION ${USVDMPC_CMAKE_DIR})
+if(MPI_CXX_FOUND)
+  set(USVDMPC_FIND_MPI "find_dependency(MPI COMPONENTS CXX)")
+endif()
+# A static library's private dependencies are linked by whoever links it,
+# so the config finds them too.
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake.in [=[
+@PACKAGE_INIT@
+include(CMakeFindDependencyMacro)
+find_dependency(Eigen3 3.3 NO_MODULE)
+find_dependency(nlohmann_json 3.9)
+find_dependency(Ceres 2.0)
+find_dependency(OpenMP COMPONENTS CXX)
+@USVDMPC_FIND_MPI@
+include("${CMAKE_CURRENT_LIST_DIR}/usvdmpcTargets.cmake")
+check_required_components(usvdmpc)
+]=])
+configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake.in
+                              ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake
+                              INSTALL_DESTINATION ${USVDMPC_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfigVersion.cmake
+        DESTINATION ${USVDMPC_CMAKE_DIR})
 
 if(USVDMPC_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   find_package(benchmark REQUIRED)

@@ -34,20 +34,17 @@ using nlohmann::json;
 
 namespace {
 
-// Limits that keep a mistyped file from asking for absurd work or memory.
-constexpr int kMaxSteps = 100000;
-constexpr int kMaxHorizon = 50;
-constexpr int kMaxControlHorizon = 20;
-constexpr int kMaxVessels = 64;
-constexpr int kMaxDetectorWindow = 1000;
 // Largest list index a path may name (faults[k] and friends); a typo such as
 // faults[100000000] would otherwise allocate that many elements.
 constexpr std::size_t kMaxPathIndex = 9999;
 
+// A message names a file, a path and what is wrong, each cut to a length
+// that a terminal shows: a 200 KB key or value is not echoed back whole.
 std::string FormatWhat(const std::string& file,
                        const std::string& json_path,
                        const std::string& message) {
-  return json_path.empty() ? file + ": " + message : file + ": " + json_path + ": " + message;
+  const std::string f = ElideForMessage(file, 300), m = ElideForMessage(message, 600);
+  return json_path.empty() ? f + ": " + m : f + ": " + ElideForMessage(json_path, 160) + ": " + m;
 }
 
 std::string Child(const std::string& path, const std::string& key) {
@@ -81,6 +78,17 @@ std::string Describe(const json& v) {
 
 std::string FormatNumber(double x) { return json(x).dump(); }
 
+// A count or a cap: 120000, 1.536e+10.
+std::string FormatCount(double x) {
+  char text[32];
+  if (x < 1e7 && std::floor(x) == x) {
+    std::snprintf(text, sizeof text, "%.0f", x);
+  } else {
+    std::snprintf(text, sizeof text, "%.4g", x);
+  }
+  return text;
+}
+
 // ---------------------------------------------------------------------------
 // Strict reading of a scenario document.
 
@@ -99,7 +107,7 @@ class ScenarioParser {
                "topology", "pv", "disturbance", "faults", "controller", "success"});
     Scenario s;
     if (const json* v = Find(doc, "name")) s.name = String(*v, "name");
-    if (const json* v = Find(doc, "steps")) s.steps = Integer(*v, "steps", 1, kMaxSteps);
+    if (const json* v = Find(doc, "steps")) s.steps = Capped(*v, "steps", 1, kMaxSteps);
     if (const json* v = Find(doc, "dt")) s.dt = Positive(*v, "dt");
     if (const json* v = Find(doc, "plant")) s.plant = Enum(*v, "plant", kPlants);
     if (const json* v = Find(doc, "vessel")) {
@@ -151,6 +159,7 @@ class ScenarioParser {
     if (const json* v = Find(doc, "faults")) ParseFaults(*v, &s);
     if (const json* v = Find(doc, "controller")) ParseController(*v, &s.controller);
     if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
+    CheckTrialWork(s);
     return s;
   }
 
@@ -252,6 +261,16 @@ class ScenarioParser {
     return static_cast<int>(value);
   }
 
+  // An integer in [lo, cap] where cap is one of the tool's limits: the
+  // message says so.
+  int Capped(const json& v, const std::string& path, int lo, int cap) const {
+    if (v.is_number() && v.get<double>() > cap) {
+      Fail(path, "must be at most " + std::to_string(cap) + " (the cap on " + path +
+                     "; see experiments/README.md), got " + v.dump());
+    }
+    return Integer(v, path, lo, cap);
+  }
+
   template <typename E, std::size_t K>
   E Enum(const json& v, const std::string& path, const std::array<E, K>& values) const {
     const std::string text = String(v, path);
@@ -300,9 +319,10 @@ class ScenarioParser {
 
   void ParseHorizon(const json& v, HorizonConfig* h) const {
     CheckKeys(v, "horizon", {"np", "nc"});
-    if (const json* x = Find(v, "np")) h->np = Integer(*x, "horizon.np", 1, kMaxHorizon);
+    if (const json* x = Find(v, "np")) h->np = Capped(*x, "horizon.np", 1, kMaxHorizon);
     const int nc_max = std::min(h->np, kMaxControlHorizon);
     if (const json* x = Find(v, "nc")) {
+      Capped(*x, "horizon.nc", 1, kMaxControlHorizon);
       h->nc = Integer(*x, "horizon.nc", 1, nc_max);
     } else if (h->nc > nc_max) {
       Fail("horizon.nc", "the default " + std::to_string(h->nc) +
@@ -337,7 +357,7 @@ class ScenarioParser {
     if (const json* x = Find(v, "input_max")) l->input_max = Vector<2>(*x, "lower.input_max");
     CheckBounds(l->input_min, l->input_max, "lower");
     if (const json* x = Find(v, "substeps")) {
-      l->substeps = Integer(*x, "lower.substeps", 1, 1000);
+      l->substeps = Capped(*x, "lower.substeps", 1, kMaxLowerSubsteps);
     }
     if (const json* x = Find(v, "reference")) {
       l->reference = Enum(*x, "lower.reference", kLowerReferences);
@@ -346,10 +366,11 @@ class ScenarioParser {
       l->input_reference = Enum(*x, "lower.input_reference", kInputReferences);
     }
     if (const json* x = Find(v, "np"); x && !x->is_null()) {
-      l->np = Integer(*x, "lower.np", 1, kMaxHorizon);
+      l->np = Capped(*x, "lower.np", 1, kMaxHorizon);
     }
     const int np = l->np ? *l->np : horizon.np;
     if (const json* x = Find(v, "nc"); x && !x->is_null()) {
+      Capped(*x, "lower.nc", 1, kMaxControlHorizon);
       l->nc = Integer(*x, "lower.nc", 1, std::min(np, kMaxControlHorizon));
     }
   }
@@ -374,6 +395,15 @@ class ScenarioParser {
       if (h > limit) {
         Fail("integrator_dt", "must not exceed the lower-layer period dt / lower.substeps = " +
                                   FormatNumber(lower_period) + ", got " + FormatNumber(h));
+      }
+      // The plant takes round(period / integrator_dt) RK4 steps per period,
+      // an int: 1e-10 would overflow it, 1e-7 take minutes per step.
+      if (lower_period / h > kMaxIntegratorSubsteps * (1.0 + 1e-9)) {
+        Fail("integrator_dt", "must be at least dt / lower.substeps / " +
+                                  FormatCount(kMaxIntegratorSubsteps) + " = " +
+                                  FormatNumber(lower_period / kMaxIntegratorSubsteps) +
+                                  " (the cap of " + FormatCount(kMaxIntegratorSubsteps) +
+                                  " RK4 steps per lower-layer period), got " + FormatNumber(h));
       }
       s->integrator_dt = h;
     } else if (s->integrator_step() > limit) {
@@ -429,7 +459,7 @@ class ScenarioParser {
     List(*offsets, path);
     if (offsets->empty()) Fail(path, "needs at least one vessel");
     if (offsets->size() > static_cast<std::size_t>(kMaxVessels)) {
-      Fail(path, "at most " + std::to_string(kMaxVessels) + " vessels are supported, got " +
+      Fail(path, "at most " + std::to_string(kMaxVessels) + " vessels (the cap on vessels), got " +
                      std::to_string(offsets->size()));
     }
     s->offsets.clear();
@@ -702,6 +732,10 @@ class ScenarioParser {
 
   void ParseFaults(const json& v, Scenario* s) const {
     List(v, "faults");
+    if (v.size() > static_cast<std::size_t>(kMaxFaults)) {
+      Fail("faults", "at most " + std::to_string(kMaxFaults) + " faults (the cap on faults), got " +
+                         std::to_string(v.size()));
+    }
     const int n = s->num_vessels();
     const Topology topology = BuildTopology(s->topology, n);
     s->faults.clear();
@@ -808,6 +842,40 @@ class ScenarioParser {
     if (!(c->diverged > c->tolerance)) {
       Fail("success.diverged", "must exceed success.tolerance = " + FormatNumber(c->tolerance) +
                                    ", got " + FormatNumber(c->diverged));
+    }
+  }
+
+  // The bounds on a whole trial (scenario_io.h): the plant's RK4 steps and
+  // the layer solves' work, each computed in floating point so that nothing
+  // overflows on the way.
+  void CheckTrialWork(const Scenario& s) const {
+    const double vessel_steps = static_cast<double>(s.steps) * s.num_vessels();
+    const double lower_period = s.dt / s.lower.substeps;
+    const double rk4_per_period = std::max(1.0, std::round(lower_period / s.integrator_step()));
+    const double rk4 = vessel_steps * s.lower.substeps * rk4_per_period;
+    if (rk4 > kMaxTrialIntegratorSteps) {
+      Fail("integrator_dt",
+           "the plant would take " + FormatCount(rk4) +
+               " RK4 steps, steps x vessels x lower.substeps x (dt / lower.substeps / "
+               "integrator_dt) = " + std::to_string(s.steps) + " x " +
+               std::to_string(s.num_vessels()) + " x " + std::to_string(s.lower.substeps) + " x " +
+               FormatCount(rk4_per_period) + ", above the cap of " +
+               FormatCount(kMaxTrialIntegratorSteps) + " per trial");
+    }
+    const double max_step = MakeVesselModel(s.vessel).max_prediction_step_s;
+    const double m =
+        max_step > 0.0 ? std::max(1.0, std::ceil(lower_period / max_step - 1e-9)) : 1.0;
+    const double upper = static_cast<double>(s.horizon.np) * s.horizon.nc * s.horizon.nc;
+    const double lower = s.lower.substeps * m * s.lower_np() * s.lower_nc() * s.lower_nc();
+    const double work = vessel_steps * (upper + lower);
+    if (work > kMaxTrialWork) {
+      Fail("", "the trial's estimated solver work, steps x vessels x (N_p N_c^2 + "
+               "lower.substeps x m x N_p,lower N_c,lower^2) = " + std::to_string(s.steps) + " x " +
+               std::to_string(s.num_vessels()) + " x (" + FormatCount(upper) + " + " +
+               FormatCount(lower) + ") = " + FormatCount(work) + ", is above the cap of " +
+               FormatCount(kMaxTrialWork) + " per trial (hours of solving; m is the lower " +
+               "layer's RK4 steps per prediction step): use fewer steps, vessels or lower " +
+               "substeps, or shorter horizons");
     }
   }
 
@@ -1031,7 +1099,8 @@ json UniformVelocities(const json& doc) {
 // parser would silently resolve to its last value) is reported with its path.
 class DuplicateKeyFinder {
  public:
-  bool operator()(int /*depth*/, json::parse_event_t event, json& parsed) {
+  template <typename BasicJson>
+  bool operator()(int /*depth*/, json::parse_event_t event, BasicJson& parsed) {
     switch (event) {
       case json::parse_event_t::object_start:
         EnterValue();
@@ -1047,7 +1116,7 @@ class DuplicateKeyFinder {
         break;
       case json::parse_event_t::key: {
         Frame& frame = frames_.back();
-        frame.key = parsed.get<std::string>();
+        frame.key = parsed.template get<std::string>();
         if (!frame.keys.insert(frame.key).second && duplicate_.empty()) {
           duplicate_ = CurrentPath();
         }
@@ -1087,6 +1156,148 @@ class DuplicateKeyFinder {
   std::string duplicate_;
 };
 
+// Line (1-based) of byte `offset` (0-based) of `text`.
+std::size_t LineOf(const std::string& text, std::size_t offset) {
+  const auto end = text.begin() + static_cast<std::ptrdiff_t>(std::min(offset, text.size()));
+  return 1 + static_cast<std::size_t>(std::count(text.begin(), end, '\n'));
+}
+
+std::string Where(const std::string& text, std::size_t offset) {
+  return "line " + std::to_string(LineOf(text, offset)) + ", byte " + std::to_string(offset + 1);
+}
+
+// The byte (0-based) where lists and objects first nest deeper than
+// kMaxJsonDepth, or npos. Brackets inside strings do not count. It runs
+// before the parser, so that nothing is built from such a text.
+std::size_t TooDeepAt(const std::string& text) {
+  int depth = 0;
+  bool in_string = false, escaped = false;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (in_string) {
+      if (escaped) {
+        escaped = false;
+      } else if (c == '\\') {
+        escaped = true;
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxJsonDepth) return i;
+    } else if ((c == ']' || c == '}') && depth > 0) {
+      --depth;
+    }
+  }
+  return std::string::npos;
+}
+
+std::string TooDeepMessage(const std::string& text, std::size_t at) {
+  return "lists and objects nested deeper than " + std::to_string(kMaxJsonDepth) + " levels (" +
+         Where(text, at) + ")";
+}
+
+// A SAX reader that only locates the first error: nlohmann reports a number
+// literal beyond double's range (1e999) as out_of_range.406, which carries
+// neither the position nor the JSON path; this pass finds both.
+class ErrorLocator : public nlohmann::json_sax<json> {
+ public:
+  bool null() override { return Value(); }
+  bool boolean(bool) override { return Value(); }
+  bool number_integer(number_integer_t) override { return Value(); }
+  bool number_unsigned(number_unsigned_t) override { return Value(); }
+  bool number_float(number_float_t, const string_t&) override { return Value(); }
+  bool string(string_t&) override { return Value(); }
+  bool binary(binary_t&) override { return Value(); }
+  bool start_object(std::size_t) override {
+    Value();
+    frames_.push_back({true, {}, 0});
+    return true;
+  }
+  bool key(string_t& k) override {
+    frames_.back().key = k;
+    return true;
+  }
+  bool end_object() override {
+    frames_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t) override {
+    Value();
+    frames_.push_back({false, {}, 0});
+    return true;
+  }
+  bool end_array() override {
+    frames_.pop_back();
+    return true;
+  }
+  bool parse_error(std::size_t position,
+                   const std::string& last_token,
+                   const nlohmann::detail::exception& e) override {
+    found = true;
+    overflow = e.id == 406;
+    // `position` counts the characters read, the token's included: the
+    // byte reported is the token's first.
+    byte = position > last_token.size() ? position - last_token.size() : 0;
+    token = last_token;
+    // The value being read when the error came: its key, or the index after
+    // the last element counted.
+    for (std::size_t i = 0; i < frames_.size(); ++i) {
+      const Frame& f = frames_[i];
+      const bool innermost = i + 1 == frames_.size();
+      path = f.is_object ? Child(path, f.key) : Element(path, innermost ? f.count : f.count - 1);
+    }
+    return false;
+  }
+
+  bool found = false, overflow = false;
+  std::size_t byte = 0;
+  std::string token, path;
+
+ private:
+  struct Frame {
+    bool is_object;
+    std::string key;
+    std::size_t count;
+  };
+  bool Value() {
+    if (!frames_.empty() && !frames_.back().is_object) ++frames_.back().count;
+    return true;
+  }
+  std::vector<Frame> frames_;
+};
+
+template <typename BasicJson>
+BasicJson ParseStrictly(const std::string& text, const std::string& source) {
+  if (const std::size_t at = TooDeepAt(text); at != std::string::npos) {
+    throw InputError(source, "", TooDeepMessage(text, at));
+  }
+  DuplicateKeyFinder finder;
+  BasicJson doc;
+  try {
+    doc = BasicJson::parse(text, std::ref(finder));
+  } catch (const json::parse_error& e) {
+    // nlohmann's message already names line and column; drop its
+    // "[json.exception.parse_error.101] " prefix.
+    std::string what = e.what();
+    const std::size_t bracket = what.find("] ");
+    if (bracket != std::string::npos) what = what.substr(bracket + 2);
+    throw InputError(source, "", "malformed JSON (byte " + std::to_string(e.byte) + "): " + what);
+  } catch (const json::exception& e) {
+    ErrorLocator locator;
+    json::sax_parse(text, &locator);
+    if (locator.overflow) {
+      throw InputError(source, locator.path,
+                       "the number " + ElideForMessage(locator.token, 40) +
+                           " is out of double's range (" + Where(text, locator.byte) + ")");
+    }
+    throw InputError(source, "", std::string("unreadable JSON: ") + e.what());
+  }
+  if (!finder.duplicate().empty()) throw InputError(source, finder.duplicate(), "duplicate key");
+  return doc;
+}
+
 }  // namespace
 
 InputError::InputError(std::string file, std::string json_path, const std::string& message)
@@ -1116,32 +1327,77 @@ const json& ScenarioDefaults() {
   return defaults;
 }
 
-json ReadJsonFile(const std::string& file) {
+std::string ReadTextFile(const std::string& file) {
+  struct stat st;
+  if (::stat(file.c_str(), &st) == 0) {
+    // A directory opens on Linux, and reading it fails only later; a device
+    // (/dev/zero) may never end.
+    if (S_ISDIR(st.st_mode)) throw InputError(file, "", "cannot open file: it is a directory");
+    if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode)) {
+      throw InputError(file, "", "cannot read an input from a device");
+    }
+  }
   std::ifstream in(file, std::ios::binary);
   if (!in.is_open()) {
     throw InputError(file, "", std::string("cannot open file: ") + std::strerror(errno));
   }
-  // A directory opens on Linux, and reading it fails only later.
-  std::error_code ec;
-  if (std::filesystem::is_directory(file, ec)) {
-    throw InputError(file, "", "cannot open file: it is a directory");
-  }
-  const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   if (in.bad()) throw InputError(file, "", "cannot read file");
-  DuplicateKeyFinder finder;
-  json doc;
-  try {
-    doc = json::parse(text, std::ref(finder));
-  } catch (const json::parse_error& e) {
-    // nlohmann's message already names line and column; drop its
-    // "[json.exception.parse_error.101] " prefix.
-    std::string what = e.what();
-    const std::size_t bracket = what.find("] ");
-    if (bracket != std::string::npos) what = what.substr(bracket + 2);
-    throw InputError(file, "", "malformed JSON (byte " + std::to_string(e.byte) + "): " + what);
+  return text;
+}
+
+json ParseJsonText(const std::string& text, const std::string& source) {
+  return ParseStrictly<json>(text, source);
+}
+
+nlohmann::ordered_json ParseOrderedJsonText(const std::string& text, const std::string& source) {
+  return ParseStrictly<nlohmann::ordered_json>(text, source);
+}
+
+json ReadJsonFile(const std::string& file) { return ParseJsonText(ReadTextFile(file), file); }
+
+bool IsValidUtf8(const std::string& text, std::size_t* bad_byte) {
+  const auto* p = reinterpret_cast<const unsigned char*>(text.data());
+  const std::size_t n = text.size();
+  std::size_t i = 0;
+  const auto bad = [&](std::size_t at) {
+    if (bad_byte) *bad_byte = at;
+    return false;
+  };
+  while (i < n) {
+    const unsigned char c = p[i];
+    std::size_t length = 0;
+    std::uint32_t code = 0, min = 0;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    } else if ((c & 0xE0) == 0xC0) {
+      length = 2, code = c & 0x1F, min = 0x80;
+    } else if ((c & 0xF0) == 0xE0) {
+      length = 3, code = c & 0x0F, min = 0x800;
+    } else if ((c & 0xF8) == 0xF0) {
+      length = 4, code = c & 0x07, min = 0x10000;
+    } else {
+      return bad(i);
+    }
+    if (i + length > n) return bad(i);
+    for (std::size_t k = 1; k < length; ++k) {
+      if ((p[i + k] & 0xC0) != 0x80) return bad(i);
+      code = (code << 6) | (p[i + k] & 0x3F);
+    }
+    // Overlong forms, UTF-16 surrogates and code points beyond U+10FFFF.
+    if (code < min || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return bad(i);
+    i += length;
   }
-  if (!finder.duplicate().empty()) throw InputError(file, finder.duplicate(), "duplicate key");
-  return doc;
+  return true;
+}
+
+std::string ElideForMessage(const std::string& text, std::size_t max_bytes) {
+  if (text.size() <= max_bytes) return text;
+  std::size_t cut = max_bytes;
+  // Not inside a UTF-8 sequence.
+  while (cut > 0 && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80) --cut;
+  return text.substr(0, cut) + "...(" + std::to_string(text.size() - cut) + " more bytes)";
 }
 
 Scenario ScenarioFromJson(const json& doc, const std::string& source) {
@@ -1364,13 +1620,31 @@ void SetScenarioPath(json* doc,
 }
 
 std::pair<std::string, json> ParseSetArgument(const std::string& arg) {
+  // The value may become a string of the run document, which must be UTF-8:
+  // refused now rather than after the run.
+  if (std::size_t bad = 0; !IsValidUtf8(arg, &bad)) {
+    throw InputError("--set", "", "the argument is not valid UTF-8 (byte " +
+                                      std::to_string(bad + 1) + ")");
+  }
   const std::size_t eq = arg.find('=');
   if (eq == std::string::npos) throw InputError("--set", arg, "expected PATH=VALUE");
   std::string path = arg.substr(0, eq);
   if (path.empty()) throw InputError("--set", arg, "empty path before '='");
   const std::string text = arg.substr(eq + 1);
+  if (const std::size_t at = TooDeepAt(text); at != std::string::npos) {
+    throw InputError("--set", path, "the value has " + TooDeepMessage(text, at));
+  }
   json value = json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (value.is_discarded()) value = text;
+  if (value.is_discarded()) {
+    ErrorLocator locator;
+    json::sax_parse(text, &locator);
+    if (locator.overflow) {
+      throw InputError("--set", path,
+                       "the number " + ElideForMessage(locator.token, 40) +
+                           " is out of double's range");
+    }
+    value = text;
+  }
   return {std::move(path), std::move(value)};
 }
 

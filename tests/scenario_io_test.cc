@@ -1,16 +1,17 @@
 #include "usvdmpc/scenario_io.h"
 
 #include <gtest/gtest.h>
-
-#include <map>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -664,6 +665,254 @@ TEST_F(WriteJsonAtomicallyTest, FailureLeavesNothingBehind) {
     names.push_back(entry.path().filename().string());
   }
   EXPECT_EQ(names, std::vector<std::string>{"blocker"});
+}
+
+TEST_F(WriteJsonAtomicallyTest, NeverReplacesANonRegularFile) {
+  const fs::path fifo = dir_ / "fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_THROW(WriteJsonAtomically(fifo.string(), json::object()), std::runtime_error);
+  EXPECT_TRUE(fs::is_fifo(fifo));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 1);
+}
+
+// The InputError CheckOutputFiles throws, or a failure.
+InputError OutputError(const std::vector<std::string>& outputs,
+                       const std::vector<std::string>& inputs) {
+  try {
+    CheckOutputFiles(outputs, inputs);
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no InputError for output " << outputs[0];
+  return InputError("", "", "");
+}
+
+using CheckOutputFilesTest = TempDirTest;
+
+TEST_F(CheckOutputFilesTest, AnInputByPathOrInodeIsRefused) {
+  const std::string input = WriteFile("in.json", "{}");
+  const fs::path link = dir_ / "link.json";
+  fs::create_hard_link(input, link);
+  fs::create_directories(dir_ / "sub");
+  EXPECT_TRUE(HasSubstr(OutputError({input}, {input}).message(), "is also an input"));
+  EXPECT_TRUE(HasSubstr(OutputError({link.string()}, {input}).message(), "is also an input"));
+  EXPECT_TRUE(HasSubstr(OutputError({(dir_ / "sub" / ".." / "in.json").string()}, {input}).message(),
+                        "is also an input"));
+  EXPECT_NO_THROW(CheckOutputFiles({(dir_ / "out.json").string(), "-"}, {input, "-"}));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 3);
+}
+
+TEST_F(CheckOutputFilesTest, TwoOutputsThatAreOneFileAreRefused) {
+  const std::string out = (dir_ / "out.json").string();
+  EXPECT_TRUE(HasSubstr(OutputError({out, out}, {}).message(), "another output"));
+  EXPECT_TRUE(HasSubstr(OutputError({out, (dir_ / "." / "out.json").string()}, {}).message(),
+                        "another output"));
+}
+
+TEST_F(CheckOutputFilesTest, DirectoriesDevicesAndUnwritablePlacesAreRefused) {
+  fs::create_directories(dir_ / "sub");
+  const fs::path fifo = dir_ / "fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_TRUE(HasSubstr(OutputError({(dir_ / "sub").string()}, {}).message(), "directory"));
+  EXPECT_TRUE(HasSubstr(OutputError({"/dev/null"}, {}).message(), "device"));
+  EXPECT_TRUE(HasSubstr(OutputError({fifo.string()}, {}).message(), "not a regular file"));
+  EXPECT_TRUE(HasSubstr(OutputError({(dir_ / "no" / "x.json").string()}, {}).message(),
+                        "no such directory"));
+  EXPECT_TRUE(HasSubstr(OutputError({"/proc/usvdmpc_test.json"}, {}).message(), "cannot write"));
+  // The probe file is gone again.
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 2);
+}
+
+// --- Hostile JSON text --------------------------------------------------
+
+// The InputError ParseJsonText throws, or a failure.
+InputError TextError(const std::string& text) {
+  try {
+    ParseJsonText(text, "t.json");
+  } catch (const InputError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no InputError for " << text.substr(0, 80);
+  return InputError("", "", "");
+}
+
+std::string Nested(int depth, const std::string& inner = "") {
+  return std::string(static_cast<size_t>(depth), '[') + inner + std::string(static_cast<size_t>(depth), ']');
+}
+
+TEST(ParseJsonTextTest, NestingBeyondTheCapIsRefusedWithItsPosition) {
+  EXPECT_NO_THROW(ParseJsonText(Nested(kMaxJsonDepth), "t.json"));
+  const InputError e = TextError("{\"a\":\n" + Nested(150000) + "}");
+  EXPECT_EQ(e.file(), "t.json");
+  EXPECT_EQ(e.json_path(), "");
+  // '{' is level 1, so the 64th '[' is the 65th level: byte 6 + 64 = 70.
+  EXPECT_EQ(e.message(), "lists and objects nested deeper than 64 levels (line 2, byte 70)");
+  // Brackets in strings are text, also after an escaped quote.
+  EXPECT_NO_THROW(ParseJsonText("[\"\\\"" + std::string(1000, '[') + "\"]", "t.json"));
+  EXPECT_THROW(ParseOrderedJsonText(Nested(65), "t.json"), InputError);
+}
+
+TEST(ParseJsonTextTest, NumbersOutOfRangeNameTheirPathAndLine) {
+  InputError e = TextError("{\"steps\": 3,\n \"dt\": 1e999}");
+  EXPECT_EQ(e.json_path(), "dt");
+  EXPECT_TRUE(HasSubstr(e.message(), "the number 1e999 is out of double's range (line 2")) << e.what();
+  e = TextError(R"({"initial": {"poses": [[2, 8, 1], [2, -1e400, 1]]}})");
+  EXPECT_EQ(e.json_path(), "initial.poses[1][1]");
+  EXPECT_EQ(TextError("1e999").json_path(), "");
+  // Large but finite numbers and integers beyond 64 bits (read as doubles)
+  // are fine.
+  EXPECT_EQ(ParseJsonText("1e308", "t").get<double>(), 1e308);
+  EXPECT_NO_THROW(ParseJsonText("123456789012345678901234567890", "t"));
+  try {
+    ParseOrderedJsonText(R"({"grid": {"pv.sigma": [0.5, 1e999]}})", "w.json");
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& ordered) {
+    EXPECT_EQ(ordered.json_path(), "grid.pv.sigma[1]");
+  }
+}
+
+TEST(ParseJsonTextTest, MalformedTextAndDuplicatesStayInputErrors) {
+  EXPECT_TRUE(HasSubstr(TextError("{\"a\": }").message(), "malformed JSON (byte 7)"));
+  EXPECT_EQ(TextError(R"({"pv": {"sigma": 1, "sigma": 2}})").json_path(), "pv.sigma");
+  EXPECT_TRUE(HasSubstr(TextError("\"\xff\"").message(), "malformed JSON"));
+}
+
+TEST_F(ReadJsonFileTest, DeepAndHugeFilesAreInputErrorsNamingTheFile) {
+  const std::string deep = WriteFile("deep.json", "{\"name\": " + Nested(150000) + "}");
+  try {
+    ReadJsonFile(deep);
+    FAIL() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), deep);
+    EXPECT_TRUE(HasSubstr(e.message(), "nested deeper than 64 levels"));
+  }
+  // The crash of the review: --set copies the document it edits.
+  EXPECT_THROW(LoadScenario(deep, {"name=x"}), InputError);
+  EXPECT_THROW(LoadScenario(WriteFile("huge.json", "{\"dt\": 1e999}")), InputError);
+  EXPECT_THROW(ReadJsonFile("/dev/null"), InputError);  // a device, not read
+}
+
+TEST(ParseSetArgumentTest, HostileValuesAreInputErrors) {
+  const auto error = [](const std::string& arg) {
+    try {
+      ParseSetArgument(arg);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no InputError");
+  };
+  EXPECT_EQ(error("name=\xff"), "--set: the argument is not valid UTF-8 (byte 6)");
+  EXPECT_EQ(error("na\xc3me=x"), "--set: the argument is not valid UTF-8 (byte 3)");
+  EXPECT_EQ(error("dt=1e999"), "--set: dt: the number 1e999 is out of double's range");
+  EXPECT_TRUE(HasSubstr(error("name=" + Nested(100000)), "--set: name: the value has lists and objects nested deeper than 64"));
+  EXPECT_EQ(ParseSetArgument("name=caf\xc3\xa9").second, json("caf\xc3\xa9"));
+}
+
+TEST(Utf8Test, ValidAndInvalidSequences) {
+  size_t bad = 0;
+  EXPECT_TRUE(IsValidUtf8(""));
+  EXPECT_TRUE(IsValidUtf8("plain ascii"));
+  EXPECT_TRUE(IsValidUtf8("\xcf\x83 = 0.5, \xe2\x86\x92, \xf0\x9f\x9a\xa2"));  // σ, →, 🚢
+  for (const auto& [text, at] : std::vector<std::pair<std::string, size_t>>{
+           {"\xff", 0},
+           {"ab\x80", 2},               // a lone continuation byte
+           {"a\xc3", 1},                // cut short
+           {"\xc0\xaf", 0},             // overlong '/'
+           {"\xed\xa0\x80", 0},         // a UTF-16 surrogate
+           {"\xf4\x90\x80\x80", 0},     // beyond U+10FFFF
+           {"ok\xe2\x28\xa1", 2}}) {    // a bad continuation
+    EXPECT_FALSE(IsValidUtf8(text, &bad)) << at;
+    EXPECT_EQ(bad, at);
+  }
+}
+
+TEST(InputErrorTest, LongKeysAndValuesAreCutInTheMessage) {
+  const std::string key(200000, 'k');
+  const InputError e = ExpectInputError(json{{key, 1}});
+  EXPECT_EQ(e.json_path(), key);  // the error keeps it whole
+  EXPECT_LT(std::string(e.what()).size(), 400u);
+  EXPECT_TRUE(HasSubstr(e.what(), "...(199840 more bytes): unknown key"));
+  EXPECT_EQ(ElideForMessage("short"), "short");
+  // Never inside a UTF-8 sequence: "é" is 2 bytes at 119-120.
+  EXPECT_EQ(ElideForMessage(std::string(119, 'a') + "\xc3\xa9" + "bbb", 120),
+            std::string(119, 'a') + "...(5 more bytes)");
+}
+
+// --- Limits a user means ---------------------------------------------------
+
+// A fleet of n vessels in a tree (the leader sends to 2..8, vessel i - 7 to
+// i), with horizons np/nc.
+json Fleet(int n, int steps, int np, int nc) {
+  json offsets = json::array(), poses = json::array(), edges = json::array();
+  for (int i = 0; i < n; ++i) {
+    const double x = i == 0 ? 0.0 : -(1 + (i - 1) / 8), y = i == 0 ? 0.0 : (i - 1) % 8 - 3.5;
+    offsets.push_back({x, y});
+    poses.push_back({2 + x, 8 + y, 0.5});
+    if (i > 0) edges.push_back({i < 8 ? 1 : i - 6, i + 1});
+  }
+  return {{"steps", steps},
+          {"horizon", {{"np", np}, {"nc", nc}}},
+          {"formation", {{"offsets", offsets}}},
+          {"initial", {{"poses", poses}}},
+          {"topology", {{"edges", edges}, {"backups", json::object()}}}};
+}
+
+TEST(ScenarioLimitsTest, TheCapsAllowWhatAUserMeans) {
+  const Scenario s = ScenarioFromJson(Fleet(50, 1000, 20, 19), "t");
+  EXPECT_EQ(s.num_vessels(), 50);
+  EXPECT_EQ(s.horizon.np, 20);
+  EXPECT_EQ(s.horizon.nc, 19);
+  EXPECT_NO_THROW(ScenarioFromJson(Fleet(kMaxVessels, 100, kMaxHorizon, kMaxControlHorizon), "t"));
+  EXPECT_NO_THROW(ScenarioFromJson(DefaultsWith("steps", kMaxSteps), "t"));
+  EXPECT_NO_THROW(ScenarioFromJson(DefaultsWith("lower.substeps", kMaxLowerSubsteps), "t"));
+  // The finest integrator step allowed: 2 s / 100000.
+  EXPECT_NO_THROW(ScenarioFromJson(json{{"steps", 3}, {"integrator_dt", 2e-5}}, "t"));
+}
+
+TEST(ScenarioLimitsTest, BeyondACapTheErrorNamesIt) {
+  const std::vector<std::tuple<std::string, json, std::string>> cases = {
+      {"steps", 100000, "must be at most 10000 (the cap on steps"},
+      {"horizon.np", 50, "must be at most 30 (the cap on horizon.np"},
+      {"horizon.nc", 21, "must be at most 20 (the cap on horizon.nc"},
+      {"lower.np", 31, "must be at most 30 (the cap on lower.np"},
+      {"lower.substeps", 1000, "must be at most 100 (the cap on lower.substeps"},
+      {"integrator_dt", 1e-10, "(the cap of 100000 RK4 steps per lower-layer period)"},
+      {"integrator_dt", 1e-7, "must be at least dt / lower.substeps / 100000 = 2e-05"},
+  };
+  for (const auto& [path, value, text] : cases) {
+    const InputError e = ExpectInputError(DefaultsWith(path, value));
+    EXPECT_EQ(e.json_path(), path) << value;
+    EXPECT_TRUE(HasSubstr(e.message(), text)) << path;
+  }
+  json many_faults = json::object();
+  many_faults["faults"] = json::array();
+  for (int k = 0; k <= kMaxFaults; ++k) {
+    many_faults["faults"].push_back(
+        {{"type", "bias"}, {"link", {2, 4}}, {"start", 1}, {"end", 2}, {"magnitude", 1}});
+  }
+  EXPECT_TRUE(HasSubstr(ExpectInputError(many_faults).message(), "at most 1000 faults (the cap"));
+  json too_many = Fleet(kMaxVessels + 1, 5, 5, 4);
+  EXPECT_TRUE(HasSubstr(ExpectInputError(too_many).message(), "at most 64 vessels (the cap"));
+}
+
+TEST(ScenarioLimitsTest, TheWholeTrialIsBounded) {
+  // Each value within its cap, the product hours of solving.
+  const InputError work = ExpectInputError(Fleet(64, 10000, 30, 20));
+  EXPECT_EQ(work.json_path(), "");
+  EXPECT_TRUE(HasSubstr(work.message(), "10000 x 64 x (12000 + 12000) = 1.536e+10, is above the "
+                                        "cap of 1e+10 per trial"))
+      << work.message();
+  // Each lower substep multiplies the lower layer's share; CyberShip II's
+  // prediction takes RK4 steps of 0.25 s, 8 per 2-s period.
+  json cs2 = Fleet(64, 2000, 30, 20);
+  cs2["vessel"] = "cybership2";
+  EXPECT_TRUE(HasSubstr(ExpectInputError(cs2).message(), "2000 x 64 x (12000 + 96000)"));
+  // The plant's RK4 steps: a fine step on a long trial of many vessels.
+  json fine = Fleet(64, 10000, 5, 4);
+  fine["integrator_dt"] = 2e-4;  // 10000 steps per period
+  const InputError rk4 = ExpectInputError(fine);
+  EXPECT_EQ(rk4.json_path(), "integrator_dt");
+  EXPECT_TRUE(HasSubstr(rk4.message(), "6.4e+09 RK4 steps")) << rk4.message();
 }
 
 }  // namespace

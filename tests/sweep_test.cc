@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <limits>
 #include <set>
 #include <string>
 #include <vector>
@@ -14,10 +16,12 @@
 #include <map>
 #include <mutex>
 
+#include "usvdmpc/rng.h"
 #include "usvdmpc/run_output.h"
 #include "usvdmpc/scenario_io.h"
 #include "usvdmpc/summary.h"
 #include "usvdmpc/sweep_runner.h"
+#include "usvdmpc/trials_file.h"
 
 namespace usvdmpc {
 namespace {
@@ -286,6 +290,33 @@ TEST(SweepDrawsTest, UniformIntReachesBothBounds) {
   EXPECT_EQ(seen, (std::set<int>{4, 5, 6}));
 }
 
+TEST(SweepDrawsTest, UniformIntOverTheFullInt64RangeDoesNotOverflow) {
+  // The range hi - lo + 1 is 2^64 here: computed in signed arithmetic it
+  // overflows (UBSan), and the midpoint ValidateSweep probes overflows too.
+  const int64_t lo = std::numeric_limits<int64_t>::min(), hi = std::numeric_limits<int64_t>::max();
+  Rng rng(1, 2, StreamKind::kDraws);
+  bool negative = false, positive = false;
+  for (int i = 0; i < 200; ++i) {
+    const int64_t x = rng.UniformInt(lo, hi);
+    negative = negative || x < 0;
+    positive = positive || x > 0;
+  }
+  EXPECT_TRUE(negative && positive);
+  for (int i = 0; i < 50; ++i) {
+    const int64_t top = rng.UniformInt(hi - 1, hi), bottom = rng.UniformInt(lo, lo + 1);
+    EXPECT_TRUE(top == hi - 1 || top == hi);
+    EXPECT_TRUE(bottom == lo || bottom == lo + 1);
+    EXPECT_EQ(rng.UniformInt(hi, hi), hi);
+  }
+  const SweepSpec spec = Parse(R"({"scenario": "paper_faults.json", "seed": 5, "trials": 1,
+      "random": {"faults[0].start": {"uniform_int": [-9223372036854775808, 9223372036854775807]}}})");
+  EXPECT_TRUE(DrawValues(spec, 0)[0].is_number_integer());
+  // Out of the scenario's range, so bad input, named: not undefined behaviour.
+  const InputError e = ExpectSweepError(R"({"scenario": "paper_faults.json", "seed": 5, "trials": 1,
+      "random": {"faults[0].start": {"uniform_int": [-9223372036854775808, 9223372036854775807]}}})");
+  EXPECT_TRUE(HasSubstr(e.json_path(), "random[\"faults[0].start\"]")) << e.what();
+}
+
 TEST(SweepDrawsTest, ChoiceEdgesDrawsOnlyLinksOfTheBaseTopology) {
   // A topology other than the default, so that the draw must read the base.
   const SweepSpec spec = Parse(R"({
@@ -507,6 +538,44 @@ TEST_F(SweepFilesTest, CliRejectsABadSweepBeforeAnyTrialRuns) {
 
   EXPECT_EQ(Cli("validate " + bad), 2);
   EXPECT_EQ(Cli("validate " + std::string(USVDMPC_SOURCE_DIR "/experiments/sigma_sweep.json")), 0);
+}
+
+TEST_F(SweepFilesTest, HostileSweepFilesAndTrialsLinesAreInputErrors) {
+  const auto error = [](const std::function<void()>& load) {
+    try {
+      load();
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no InputError");
+  };
+  const std::string deep = std::string(150000, '[') + std::string(150000, ']');
+  // The crash of the review: the description was copied (recursively)
+  // before its type was checked.
+  const std::string deep_sweep = Write(
+      "deep.json", R"({"scenario": "x.json", "seed": 1, "trials": 1, "description": )" + deep + "}");
+  EXPECT_TRUE(HasSubstr(error([&] { LoadSweep(deep_sweep); }),
+                        deep_sweep + ": lists and objects nested deeper than 64 levels (line 1"));
+  const std::string huge = Write("huge.json", "{\"scenario\": {}, \"seed\": 1,\n \"trials\": 1e999}");
+  EXPECT_TRUE(HasSubstr(error([&] { LoadSweep(huge); }),
+                        huge + ": trials: the number 1e999 is out of double's range (line 2"));
+  // A base scenario file with the same problem names that file.
+  Write("deep_base.json", "{\"name\": " + deep + "}");
+  const std::string based = Write("based.json", R"({"scenario": "deep_base.json", "seed": 1, "trials": 1})");
+  EXPECT_TRUE(HasSubstr(error([&] { LoadSweep(based); }), "deep_base.json: lists and objects"));
+
+  const std::string lines =
+      Write("t.jsonl", "{\"seed\": 1, \"trial\": 0, \"scenario\": {\"name\": " + deep + "}}\n" +
+                           "{\"seed\": 1, \"trial\": 0, \"scenario\": {\"dt\": 1e999}}\n");
+  EXPECT_TRUE(HasSubstr(error([&] { LoadReplay(lines, 1); }), lines + ":1: lists and objects"));
+  EXPECT_TRUE(HasSubstr(error([&] { LoadReplay(lines, 2); }),
+                        lines + ":2: scenario.dt: the number 1e999 is out of double's range"));
+  EXPECT_TRUE(HasSubstr(error([&] { LoadReplay("/dev/zero", 1); }), "not a regular file"));
+  // Reading trial lines (resume, merge, export) skips such lines as it
+  // skips torn ones.
+  long long seen = 0;
+  ReadTrialLines(lines, [&](const json&, long long) { ++seen; });
+  EXPECT_EQ(seen, 0);
 }
 
 TEST_F(SweepFilesTest, CliSweepWritesSummaryAndTrials) {

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <functional>
+#include <cstddef>
 #include <ostream>
 #include <stdexcept>
 #include <string>
@@ -29,14 +30,63 @@ class InputError : public std::runtime_error {
   std::string file_, json_path_, message_;
 };
 
+// Limits of a scenario: ranges a user means, so that a mistyped file is bad
+// input, named with its cap, rather than hours of work or gigabytes of
+// output. 50 vessels with N_p 20 and N_c 19 are well inside them.
+inline constexpr int kMaxSteps = 10'000;
+inline constexpr int kMaxVessels = 64;
+inline constexpr int kMaxHorizon = 30;         // horizon.np, lower.np
+inline constexpr int kMaxControlHorizon = 20;  // horizon.nc, lower.nc (compiled-in sizes)
+inline constexpr int kMaxLowerSubsteps = 100;
+inline constexpr int kMaxFaults = 1'000;
+inline constexpr int kMaxDetectorWindow = 1'000;
+// RK4 steps of the plant per lower-layer period (integrator_dt >=
+// dt / lower.substeps / this) and per trial, over every vessel.
+inline constexpr double kMaxIntegratorSubsteps = 100'000;
+inline constexpr double kMaxTrialIntegratorSteps = 1e9;
+// The layer solves' work per trial, in units of one residual's derivative
+// with respect to one input of a solve (about a microsecond each on one
+// core, or less): steps x vessels x (N_p N_c^2 + lower.substeps x m x
+// N_p,lower N_c,lower^2), m the lower layer's RK4 steps per prediction step.
+// 1e10 is a trial of a few hours.
+inline constexpr double kMaxTrialWork = 1e10;
+
 // The scenario document with every default of SPEC §15 (integrator_dt,
 // lower.np and lower.nc are null: derived). It doubles as the schema that
 // paths are checked against.
 const nlohmann::json& ScenarioDefaults();
 
-// Reads and parses a JSON file; a missing file or malformed JSON is an
-// InputError (the path is "" for a whole-document problem).
+// The deepest nesting of lists and objects a document may have. The deepest
+// document the tool reads (a summary's cell state, a sweep grid of fault
+// lists) goes about 8 levels down; nlohmann copies, compares and writes
+// documents recursively, so a file nested 150,000 levels deep would overflow
+// the stack wherever it is copied: it is refused when it is parsed.
+inline constexpr int kMaxJsonDepth = 64;
+
+// Parses JSON text strictly: malformed JSON, a number literal out of
+// double's range (1e999), nesting deeper than kMaxJsonDepth and a duplicated
+// key are InputErrors naming `source`, with the line and byte where the text
+// is malformed or the JSON path of the number or key.
+nlohmann::json ParseJsonText(const std::string& text, const std::string& source);
+// The same, keeping the keys in the text's order (sweep files).
+nlohmann::ordered_json ParseOrderedJsonText(const std::string& text, const std::string& source);
+
+// Reads and parses a JSON file (ParseJsonText); a missing file, a directory
+// or malformed JSON is an InputError (the path is "" for a whole-document
+// problem).
 nlohmann::json ReadJsonFile(const std::string& file);
+
+// The bytes of a file; InputError when it is missing, a directory or
+// unreadable.
+std::string ReadTextFile(const std::string& file);
+
+// True when `text` is valid UTF-8 (JSON strings must be); otherwise sets
+// *bad_byte (0-based) to the first byte that is not.
+bool IsValidUtf8(const std::string& text, std::size_t* bad_byte = nullptr);
+
+// `text` cut to at most about `max_bytes` for a message: the start, "...",
+// and how many bytes were left out (a 200 KB key is not echoed back whole).
+std::string ElideForMessage(const std::string& text, std::size_t max_bytes = 120);
 
 // Validates a scenario document (every key optional, unknown keys rejected,
 // types and ranges checked, topology connectivity and fault targets checked)
@@ -71,7 +121,9 @@ void SetScenarioPath(nlohmann::json* doc,
 
 // Splits a command-line override "PATH=VALUE". VALUE is parsed as JSON when it
 // parses (numbers, true/false/null, lists, objects, quoted strings) and is
-// taken as a bare string otherwise ("algorithm=decentralized").
+// taken as a bare string otherwise ("algorithm=decentralized"). An argument
+// that is not valid UTF-8, a number out of double's range and a value nested
+// deeper than kMaxJsonDepth are InputErrors.
 std::pair<std::string, nlohmann::json> ParseSetArgument(const std::string& arg);
 
 // Loads a scenario file and applies overrides in order.
