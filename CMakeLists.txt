@@ -169,6 +169,7 @@ find_dependency(Eigen3 3.3 NO_MODULE)
 find_dependency(nlohmann_json 3.9)
 find_dependency(Ceres 2.0)
 find_dependency(OpenMP COMPONENTS CXX)
+find_dependency(NLopt 2.4 CONFIG)
 @USVDMPC_FIND_MPI@
 include("${CMAKE_CURRENT_LIST_DIR}/usvdmpcTargets.cmake")
 check_required_components(usvdmpc)

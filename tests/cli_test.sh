@@ -277,7 +277,10 @@ rm -f "$tmp/long_key.json" "$tmp/long.err"
   > /dev/null 2> "$tmp/fail.err"
 check "failing solves: the run finishes" '[[ -f $tmp/fail.json ]]'
 check "failing solves: solver_failure events" 'grep -q solver_failure "$tmp/fail.json"'
-check "failing solves: nothing on stderr: $(head -c 300 "$tmp/fail.err")" '[[ ! -s $tmp/fail.err ]]'
+# (the scenario's own warning about the unreachable speed is expected)
+check "failing solves: nothing from glog or Ceres on stderr: $(head -c 300 "$tmp/fail.err")" \
+  '! grep -v "^usvdmpc: warning: " "$tmp/fail.err" | grep -q .'
+check "failing solves: the speed warning names its key" 'grep -q "reference.speed" "$tmp/fail.err"'
 
 echo "$passes passed, $failures failed"
 [[ $failures -eq 0 ]]
