@@ -257,6 +257,11 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
   for (const auto& [name, rec] : {std::pair<const char*, const LayerSolveRecord*>{"upper", &r.upper},
                                   {"lower", &r.lower}}) {
     const SampleSummary t = Summarize(rec->solve_us);
+    if (t.count == 0) {  // e.g. a run that diverged before its first solve
+      std::snprintf(buf, sizeof buf, "  %s layer: no solves\n", name);
+      out << buf;
+      continue;
+    }
     std::snprintf(buf, sizeof buf,
                   "  %s layer: %lld solves, mean %.1f us, p50 %.1f us, p95 %.1f us, "
                   "%.2f iterations/solve, %d failures\n",

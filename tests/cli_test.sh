@@ -282,5 +282,14 @@ check "failing solves: nothing from glog or Ceres on stderr: $(head -c 300 "$tmp
   '! grep -v "^usvdmpc: warning: " "$tmp/fail.err" | grep -q .'
 check "failing solves: the speed warning names its key" 'grep -q "reference.speed" "$tmp/fail.err"'
 
+# A reference that overflows diverges at once: counted as diverged, never a
+# success, and the text says so without printing NaN statistics.
+"$cli" run "$tmp/s.json" --set steps=3 --set reference.speed=1e308 --out "$tmp/nan.json" \
+  > "$tmp/nan.out" 2> /dev/null
+check "non-finite reference: diverged, not a success" \
+  'grep -q "DIVERGED" "$tmp/nan.out" && grep -q "success no" "$tmp/nan.out"'
+check "non-finite reference: no NaN solve statistics: $(grep layer "$tmp/nan.out" | head -c 200)" \
+  '! grep "layer:" "$tmp/nan.out" | grep -q nan'
+
 echo "$passes passed, $failures failed"
 [[ $failures -eq 0 ]]
