@@ -8,6 +8,8 @@
 #include <tuple>
 #include <vector>
 
+#include <unistd.h>
+
 #include "usvdmpc/scenario_io.h"
 
 namespace usvdmpc {
@@ -15,8 +17,40 @@ namespace usvdmpc {
 using nlohmann::json;
 
 TrialsJournal::TrialsJournal(const std::string& path, bool truncate) : path_(path) {
+  if (!truncate) CutTornTail(path);
   file_ = std::fopen(path.c_str(), truncate ? "wb" : "ab");
   if (!file_) throw std::runtime_error("cannot open " + path + ": " + std::strerror(errno));
+}
+
+long long CutTornTail(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return 0;  // a missing file has no tail
+  // Walk back from the end to the last newline, a block at a time.
+  long long size = -1, keep = 0;
+  if (std::fseek(f, 0, SEEK_END) == 0) size = std::ftell(f);
+  char block[4096];
+  for (long long end = size; end > 0 && keep == 0;) {
+    const long long start = std::max(0LL, end - static_cast<long long>(sizeof block));
+    if (std::fseek(f, static_cast<long>(start), SEEK_SET) != 0) break;
+    const size_t n = static_cast<size_t>(end - start);
+    if (std::fread(block, 1, n, f) != n) break;
+    for (size_t i = n; i-- > 0;) {
+      if (block[i] == '\n') {
+        keep = start + static_cast<long long>(i) + 1;
+        break;
+      }
+    }
+    end = start;
+  }
+  std::fclose(f);
+  if (size <= 0 || keep == size) return 0;
+  // The bytes after the last newline are the torn line a crash left: without
+  // the cut, the next appended line would be glued to them and lost.
+  if (::truncate(path.c_str(), static_cast<off_t>(keep)) != 0) {
+    throw std::runtime_error("cannot cut the torn last line of " + path + ": " +
+                             std::strerror(errno));
+  }
+  return size - keep;
 }
 
 TrialsJournal::~TrialsJournal() {

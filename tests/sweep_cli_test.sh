@@ -101,6 +101,19 @@ check "kill -9 then --resume: trials.jsonl equals the uninterrupted run" 'cmp -s
 resumed=$("$py" -c 'import json,sys; print(json.load(open(sys.argv[1]))["meta"]["trials_resumed"])' "$tmp/kill.json")
 check "kill -9: the resume kept the $complete_lines complete lines ($resumed)" '[[ $resumed -eq $complete_lines ]]'
 
+# The same, deterministically: the file ends in the middle of a line. The
+# resume must cut those bytes before appending, or its first appended line
+# is glued to them and lost from trials.jsonl.
+head -n 3 "$tmp/ref.jsonl" > "$tmp/torn.jsonl"
+sed -n 4p "$tmp/ref.jsonl" | head -c 200 >> "$tmp/torn.jsonl"
+"$cli" sweep "$tmp/sweep.json" --threads 2 --no-progress --out "$tmp/torn.json" \
+  --trials-out "$tmp/torn.jsonl" --resume > /dev/null 2>&1
+check "a torn last line then --resume: exit 0" '[[ $? -eq 0 ]]'
+check "a torn last line then --resume: trials.jsonl equals the uninterrupted run" \
+  'cmp -s "$tmp/ref.jsonl" "$tmp/torn.jsonl"'
+check "a torn last line then --resume: summary equals the uninterrupted run" \
+  'same "$tmp/ref.json" "$tmp/torn.json"'
+
 # Resuming from another sweep's trials is refused.
 sed 's/"seed": 77/"seed": 78/' "$tmp/sweep.json" > "$tmp/other.json"
 cp "$tmp/ref.jsonl" "$tmp/other.jsonl"

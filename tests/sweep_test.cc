@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <functional>
 #include <limits>
 #include <set>
@@ -576,6 +577,37 @@ TEST_F(SweepFilesTest, HostileSweepFilesAndTrialsLinesAreInputErrors) {
   long long seen = 0;
   ReadTrialLines(lines, [&](const json&, long long) { ++seen; });
   EXPECT_EQ(seen, 0);
+}
+
+// A crash can leave a torn last line; resuming appends to the file, and a
+// line appended right after the torn bytes would be glued to them and lost.
+TEST_F(SweepFilesTest, AJournalReopenedForAppendCutsATornLastLine) {
+  const std::string a = "{\"cell\": 0, \"trial\": 0}", b = "{\"cell\": 0, \"trial\": 1}";
+  const std::string path = Write("t.jsonl", a + "\n{\"cell\": 0, \"tri");
+  {
+    TrialsJournal journal(path, /*truncate=*/false);
+    journal.Append(b);
+    journal.Close();
+  }
+  std::ifstream in(path);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text, a + "\n" + b + "\n");
+  long long seen = 0;
+  ReadTrialLines(path, [&](const json&, long long) { ++seen; });
+  EXPECT_EQ(seen, 2);
+
+  // Nothing to cut: a complete file, an empty one, a missing one, and a
+  // file with no newline at all (only a torn line) is cut to nothing.
+  EXPECT_EQ(CutTornTail(path), 0);
+  EXPECT_EQ(CutTornTail(Write("empty.jsonl", "")), 0);
+  EXPECT_EQ(CutTornTail((dir_ / "missing.jsonl").string()), 0);
+  const std::string torn_only = Write("torn.jsonl", "{\"cell\"");
+  EXPECT_EQ(CutTornTail(torn_only), 7);
+  EXPECT_EQ(fs::file_size(torn_only), 0u);
+  // A torn tail longer than one read block.
+  const std::string long_tail = Write("long.jsonl", a + "\n" + std::string(10000, 'x'));
+  EXPECT_EQ(CutTornTail(long_tail), 10000);
+  EXPECT_EQ(fs::file_size(long_tail), a.size() + 1);
 }
 
 TEST_F(SweepFilesTest, CliSweepWritesSummaryAndTrials) {

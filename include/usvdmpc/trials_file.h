@@ -18,7 +18,8 @@ namespace usvdmpc {
 class TrialsJournal {
  public:
   // Opens `path` for appending; `truncate` empties it first (a fresh sweep),
-  // otherwise (resume) the lines already there stay. Throws
+  // otherwise (resume) the complete lines already there stay and a torn last
+  // line is cut off (CutTornTail), so that no appended line is glued to it. Throws
   // std::runtime_error when the file cannot be opened.
   TrialsJournal(const std::string& path, bool truncate);
   ~TrialsJournal();
@@ -35,6 +36,11 @@ class TrialsJournal {
   std::FILE* file_ = nullptr;
   std::string path_;
 };
+
+// Truncates `path` after its last newline: the bytes of a line a crash left
+// unfinished. Returns how many bytes were cut (0 for a missing or empty file,
+// or one that ends with a newline); throws std::runtime_error when it cannot.
+long long CutTornTail(const std::string& path);
 
 // Reads the complete lines of a trials.jsonl file in file order, calling
 // `on_line(text, number)` with each parseable JSON object (1-based line
