@@ -47,9 +47,10 @@ int Export(const std::vector<std::string>& args) {
       throw InputError(input, "schema", "neither a usvdmpc.summary/2 document nor trials.jsonl");
     }
   }
+  long long skipped = 0;
   const auto write = [&](std::ostream& out) {
     if (trials) {
-      WriteTrialsCsv(input, out);
+      skipped = WriteTrialsCsv(input, out);
     } else {
       WriteSummaryCsv(summary, out);
     }
@@ -59,6 +60,10 @@ int Export(const std::vector<std::string>& args) {
   } else {
     WriteFileAtomically(csv, write);
     std::printf("wrote %s\n", csv.c_str());
+  }
+  if (skipped > 0) {
+    std::fprintf(stderr, "usvdmpc: warning: %s: %lld complete line(s) are not JSON trial lines: "
+                         "left out of the table\n", input.c_str(), skipped);
   }
   return 0;
 }

@@ -43,7 +43,11 @@ int Merge(const std::vector<std::string>& args) {
   });
   if (trials) {
     if (out == "-") throw UsageError("merging trials files needs --out FILE");
-    WriteSortedTrials(inputs, out, /*refuse_overlap=*/true);
+    const long long dropped = WriteSortedTrials(inputs, out, /*refuse_overlap=*/true);
+    if (dropped > 0) {
+      std::fprintf(stderr, "usvdmpc: warning: %lld complete line(s) of the inputs are not trial "
+                           "lines: left out of %s\n", dropped, out.c_str());
+    }
     std::printf("merged %zu trials files into %s\n", inputs.size(), out.c_str());
     return 0;
   }

@@ -93,7 +93,7 @@ long long ResumeFrom(const std::string& file,
   const std::string hash = SweepHash(spec);
   const long long n_cells = CellCount(spec);
   long long resumed = 0;
-  ReadTrialLines(file, [&](const nlohmann::json& line, long long number) {
+  const long long skipped = ReadTrialLines(file, [&](const nlohmann::json& line, long long number) {
     const std::string source = file + ":" + std::to_string(number);
     if (line.value("schema", "") != kTrialSchema) {
       throw InputError(source, "schema",
@@ -121,6 +121,12 @@ long long ResumeFrom(const std::string& file,
     done->Insert(flat);
     ++resumed;
   });
+  if (skipped > 0) {
+    std::fprintf(stderr,
+                 "usvdmpc: warning: %s: %lld complete line(s) are not JSON trial lines: skipped "
+                 "(their trials, if any, run again)\n",
+                 file.c_str(), skipped);
+  }
   return resumed;
 }
 

@@ -119,12 +119,14 @@ void WriteSummaryCsv(const json& summary, std::ostream& out) {
   for (size_t c = 0; c < cells.size(); ++c) table.WriteRow(CellRow(cells[c], c), out);
 }
 
-void WriteTrialsCsv(const std::string& trials_file, std::ostream& out) {
+long long WriteTrialsCsv(const std::string& trials_file, std::ostream& out) {
   Table table;
-  ReadTrialLines(trials_file, [&](const json& line, long long) { table.Add(TrialRow(line)); });
+  const long long skipped = ReadTrialLines(
+      trials_file, [&](const json& line, long long) { table.Add(TrialRow(line)); });
   table.WriteHeader(out);
   ReadTrialLines(trials_file,
                  [&](const json& line, long long) { table.WriteRow(TrialRow(line), out); });
+  return skipped;
 }
 
 }  // namespace usvdmpc

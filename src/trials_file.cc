@@ -105,18 +105,24 @@ json ParseLine(const std::string& text) {
 
 }  // namespace
 
-void ReadTrialLines(const std::string& path,
-                    const std::function<void(const json&, long long)>& on_line) {
+long long ReadTrialLines(const std::string& path,
+                         const std::function<void(const json&, long long)>& on_line) {
+  long long skipped = 0;
   ForEachCompleteLine(path, [&](const std::string& text, long long, long long number) {
     json line = ParseLine(text);
-    if (line.is_discarded() || !line.is_object()) return;
+    if (line.is_discarded() || !line.is_object()) {
+      ++skipped;
+      return;
+    }
     on_line(line, number);
   });
+  return skipped;
 }
 
-void WriteSortedTrials(const std::vector<std::string>& inputs,
-                       const std::string& out,
-                       bool refuse_overlap) {
+long long WriteSortedTrials(const std::vector<std::string>& inputs,
+                            const std::string& out,
+                            bool refuse_overlap) {
+  long long dropped = 0;
   struct Entry {
     long long cell, trial;
     size_t file;
@@ -131,6 +137,7 @@ void WriteSortedTrials(const std::vector<std::string>& inputs,
       if (line.is_discarded() || !line.is_object() || !line.contains("cell") ||
           !line.contains("trial") || !line["cell"].is_number_integer() ||
           !line["trial"].is_number_integer()) {
+        ++dropped;
         return;  // not a trial line: dropped
       }
       const std::string source = inputs[f] + ":" + std::to_string(number);
@@ -182,8 +189,9 @@ void WriteSortedTrials(const std::vector<std::string>& inputs,
       stream.put('\n');
     }
   });
+  return dropped;
 }
 
-void SortTrialsFile(const std::string& path) { WriteSortedTrials({path}, path, false); }
+long long SortTrialsFile(const std::string& path) { return WriteSortedTrials({path}, path, false); }
 
 }  // namespace usvdmpc

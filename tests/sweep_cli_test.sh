@@ -114,6 +114,20 @@ check "a torn last line then --resume: trials.jsonl equals the uninterrupted run
 check "a torn last line then --resume: summary equals the uninterrupted run" \
   'same "$tmp/ref.json" "$tmp/torn.json"'
 
+# A complete line that is not JSON (damage from outside) is skipped with a
+# warning; its trial runs again, so the result is still the uninterrupted one.
+sed '2s/.*/{"cell": 0, "trial": not json/' "$tmp/ref.jsonl" > "$tmp/damaged.jsonl"
+"$cli" sweep "$tmp/sweep.json" --threads 2 --no-progress --out "$tmp/damaged.json" \
+  --trials-out "$tmp/damaged.jsonl" --resume > /dev/null 2> "$tmp/damaged.err"
+check "a damaged line then --resume: a warning naming the file" \
+  'grep -q "damaged.jsonl: 1 complete line(s) are not JSON trial lines" "$tmp/damaged.err"'
+check "a damaged line then --resume: trials.jsonl equals the uninterrupted run" \
+  'cmp -s "$tmp/ref.jsonl" "$tmp/damaged.jsonl"'
+sed '2s/.*/not json/' "$tmp/ref.jsonl" > "$tmp/damaged2.jsonl"
+"$cli" export "$tmp/damaged2.jsonl" --csv "$tmp/damaged2.csv" > /dev/null 2> "$tmp/export.err"
+check "export of a damaged trials file: exit 0, a warning" \
+  '[[ $? -eq 0 ]] && grep -q "1 complete line(s) are not JSON trial lines" "$tmp/export.err"'
+
 # Resuming from another sweep's trials is refused.
 sed 's/"seed": 77/"seed": 78/' "$tmp/sweep.json" > "$tmp/other.json"
 cp "$tmp/ref.jsonl" "$tmp/other.jsonl"

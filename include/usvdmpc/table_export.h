@@ -16,7 +16,8 @@ void WriteSummaryCsv(const nlohmann::json& summary, std::ostream& out);
 
 // A trials.jsonl file as CSV: cell, trial, seed, status, error, params.*,
 // draws.*, metrics.* and solver.* (not the scenario). Reads the file twice
-// (once for the columns), holding one line at a time.
-void WriteTrialsCsv(const std::string& trials_file, std::ostream& out);
+// (once for the columns), holding one line at a time. Returns how many
+// complete lines were skipped as not JSON objects.
+long long WriteTrialsCsv(const std::string& trials_file, std::ostream& out);
 
 }  // namespace usvdmpc

@@ -45,21 +45,24 @@ long long CutTornTail(const std::string& path);
 // Reads the complete lines of a trials.jsonl file in file order, calling
 // `on_line(text, number)` with each parseable JSON object (1-based line
 // numbers); a torn last line (no newline, or not valid JSON at the end) is
-// skipped, as after a crash. A missing file reads as empty.
-void ReadTrialLines(const std::string& path,
-                    const std::function<void(const nlohmann::json&, long long)>& on_line);
+// skipped, as after a crash. A missing file reads as empty. Returns how many
+// complete lines were skipped because they are not JSON objects (damage
+// from outside: the tool never writes such a line), for the caller to warn.
+long long ReadTrialLines(const std::string& path,
+                         const std::function<void(const nlohmann::json&, long long)>& on_line);
 
 // Writes `out` atomically with the trial lines of `inputs` sorted by
 // (cell, trial); lines that are not trial lines, and torn last lines, are
 // dropped. With `refuse_overlap` a (cell, trial) found in two inputs, or two
 // sweep hashes, is an InputError naming the file and line; otherwise the
 // first line of a (cell, trial) is kept. Holds 32 bytes per line in memory
-// (an index), not the lines. `out` may be one of the inputs.
-void WriteSortedTrials(const std::vector<std::string>& inputs,
-                       const std::string& out,
-                       bool refuse_overlap);
+// (an index), not the lines. `out` may be one of the inputs. Returns how
+// many complete lines were dropped as not trial lines.
+long long WriteSortedTrials(const std::vector<std::string>& inputs,
+                            const std::string& out,
+                            bool refuse_overlap);
 
 // WriteSortedTrials({path}, path, false): the end of a sweep.
-void SortTrialsFile(const std::string& path);
+long long SortTrialsFile(const std::string& path);
 
 }  // namespace usvdmpc
