@@ -251,6 +251,9 @@ void CellAccumulator::Add(const TrialRecord& r) {
     out_of_band_.Add(f.out_of_band_steps);
     fault_peak_.Add(f.peak_formation_error);
   }
+  if (m.separation.min_distance) min_separation_.Add(*m.separation.min_distance);
+  steps_below_safety_.Add(m.separation.steps_below_safety);
+  collision_trials_ += m.separation.collision() ? 1 : 0;
   if (m.peak_formation_error) peak_.Add(*m.peak_formation_error);
   final_.Add(m.final_formation_error);
   rms_.Add(m.rms_formation_error);
@@ -305,6 +308,9 @@ void CellAccumulator::Merge(const CellAccumulator& o) {
   final_.Merge(o.final_);
   rms_.Merge(o.rms_);
   fault_peak_.Merge(o.fault_peak_);
+  collision_trials_ += o.collision_trials_;
+  min_separation_.Merge(o.min_separation_);
+  steps_below_safety_.Merge(o.steps_below_safety_);
   for (auto [a, b] : {std::pair{&upper_, &o.upper_}, std::pair{&lower_, &o.lower_}}) {
     a->totals.solves += b->totals.solves;
     a->totals.iterations += b->totals.iterations;
@@ -370,6 +376,10 @@ json CellAccumulator::State() const {
             {"final", LogState(final_)},
             {"rms", LogState(rms_)},
             {"fault_peak", LogState(fault_peak_)}}},
+          {"separation",
+           {{"collision_trials", collision_trials_},
+            {"min_distance", LogState(min_separation_)},
+            {"steps_below_safety", IntState(steps_below_safety_)}}},
           {"solver", {{"upper", layer(upper_)}, {"lower", layer(lower_)}}},
           {"timing",
            {{"step_cpu_us", LogState(clocks_.step_cpu_us)},
@@ -418,6 +428,15 @@ CellAccumulator CellAccumulator::FromState(const json& state,
   a.rms_ = r.Log(r.At(e, "rms", "formation_error"), kLengthScale, "formation_error.rms");
   a.fault_peak_ =
       r.Log(r.At(e, "fault_peak", "formation_error"), kLengthScale, "formation_error.fault_peak");
+  // States written before collisions were measured have no separation.
+  if (state.is_object() && state.contains("separation")) {
+    const json& sep = state["separation"];
+    a.collision_trials_ = r.Count(sep, "collision_trials", "separation");
+    a.min_separation_ = r.Log(r.At(sep, "min_distance", "separation"), kLengthScale,
+                              "separation.min_distance");
+    a.steps_below_safety_ =
+        r.Int(r.At(sep, "steps_below_safety", "separation"), "separation.steps_below_safety");
+  }
   const json& solver = r.At(state, "solver", "");
   for (auto [layer, name] : {std::pair{&a.upper_, "upper"}, std::pair{&a.lower_, "lower"}}) {
     const std::string where = std::string("solver.") + name;
@@ -501,6 +520,14 @@ json CellAccumulator::Statistics() const {
                 {"final", Stats(final_)},
                 {"rms", Stats(rms_)},
                 {"fault_peak", Stats(fault_peak_)}}},
+              {"separation",
+               {{"min_distance",
+                 {{"min", Number(min_separation_.min())},
+                  {"p05", Number(min_separation_.Percentile(0.05))},
+                  {"p50", Number(min_separation_.Percentile(0.5))},
+                  {"mean", Number(min_separation_.mean())}}},
+                {"collision", RateJson(collision_trials_, completed_)},
+                {"steps_below_safety", Stats(steps_below_safety_)}}},
               {"solve_time_us", {{"upper", TimeStats(upper_.wall_us)}, {"lower", TimeStats(lower_.wall_us)}}},
               {"cpu_time_us", cpu},
               {"solver", {{"upper", solver(upper_)}, {"lower", solver(lower_)}}},

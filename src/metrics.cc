@@ -26,6 +26,35 @@ std::vector<std::vector<std::array<int, 2>>> CorruptedLinks(const Scenario& s) {
   return out;
 }
 
+PairSeparation ClosestPair(const std::vector<Eigen::Vector2d>& p) {
+  PairSeparation best;
+  const int n = static_cast<int>(p.size());
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      const double d = (p[i] - p[j]).norm();
+      // Strictly closer: the first pair in (i, j) order keeps a tie; NaN never wins.
+      if (d < best.distance) best = {d, i + 1, j + 1};
+    }
+  }
+  return best;
+}
+
+SeparationMetrics ComputeSeparation(const std::vector<PairSeparation>& per_step,
+                                    double safety_distance) {
+  SeparationMetrics m;
+  for (size_t t = 0; t < per_step.size(); ++t) {
+    const PairSeparation& d = per_step[t];
+    if (!(d.distance < std::numeric_limits<double>::infinity())) continue;
+    if (!m.min_distance || d.distance < *m.min_distance) {
+      m.min_distance = d.distance;
+      m.step = static_cast<int>(t);
+      m.vessels = {d.first, d.second};
+    }
+    if (d.distance < safety_distance) ++m.steps_below_safety;
+  }
+  return m;
+}
+
 std::optional<int> FirstInBand(const std::vector<double>& e, int from, double tolerance,
                                int hold) {
   const int64_t n = static_cast<int64_t>(e.size());
@@ -217,10 +246,14 @@ TrialMetrics ComputeTrialMetrics(const Scenario& s, const TrialOutcome& outcome)
   }
   m.false_alarms = static_cast<int>(std::count(explained.begin(), explained.end(), false));
 
+  if (outcome.separation) m.separation = ComputeSeparation(*outcome.separation, c.safety_distance);
+
   const bool excursions_ok = !m.unrecovered() && m.longest_excursion() <= c.recover_within;
+  const bool collision_ok = !(c.fail_on_collision && m.separation.collision());
   m.success = !m.diverged && n == s.steps && m.converged_step &&
               *m.converged_step <= c.settle_within && excursions_ok &&
-              m.final_formation_error <= c.tolerance && outcome.vessels_on_fallback == 0;
+              m.final_formation_error <= c.tolerance && outcome.vessels_on_fallback == 0 &&
+              collision_ok;
   return m;
 }
 

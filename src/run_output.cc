@@ -125,7 +125,16 @@ json TrialMetricsJson(const TrialMetrics& m) {
           {"success", m.success},
           {"post_verification", pv},
           {"faults", faults},
-          {"scores", ScoresJson(m.scores)}};
+          {"scores", ScoresJson(m.scores)},
+          {"separation", SeparationJson(m.separation)}};
+}
+
+json SeparationJson(const SeparationMetrics& s) {
+  return {{"min_distance", s.min_distance ? Number(*s.min_distance) : json(nullptr)},
+          {"step", Optional(s.step)},
+          {"vessels", s.min_distance ? json(s.vessels) : json(nullptr)},
+          {"steps_below_safety", s.steps_below_safety},
+          {"collision", s.collision()}};
 }
 
 json ScoresJson(const RobustnessScores& scores) {
@@ -160,9 +169,13 @@ json RunToJson(const Scenario& scenario, const TrialOptions& options, const Tria
                        {"lower_output", lower_output},
                        {"residuals", residuals}});
   }
-  json formation = json::array(), shape = json::array();
+  json formation = json::array(), shape = json::array(), separation = json::array();
   for (double e : r.formation_error) formation.push_back(Number(e));
   for (double e : r.shape_error) shape.push_back(Number(e));
+  for (const PairSeparation& d : r.separation) {
+    separation.push_back({{"distance", Number(d.distance)},
+                          {"vessels", d.first > 0 ? json::array({d.first, d.second}) : json(nullptr)}});
+  }
   json events = json::array();
   for (const Event& e : r.events) events.push_back(EventJson(e));
   json upper = LayerSolveJson(r.upper);
@@ -180,6 +193,7 @@ json RunToJson(const Scenario& scenario, const TrialOptions& options, const Tria
           {"vessels", vessels},
           {"formation_error", formation},
           {"shape_error", shape},
+          {"min_separation", separation},
           {"events", events},
           {"metrics", TrialMetricsJson(r.metrics)},
           {"solver", {{"upper", upper}, {"lower", LayerSolveJson(r.lower)}}},
@@ -250,6 +264,15 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
       std::snprintf(buf, sizeof buf, "  step %d: vessel %d isolated\n", e.step, e.vessel);
       out << buf;
     }
+  }
+  if (m.separation.min_distance) {
+    std::snprintf(buf, sizeof buf,
+                  "  minimum separation %.3g %s (vessels %d and %d, step %d); %d steps below "
+                  "the safety distance %g %s\n",
+                  *m.separation.min_distance, unit, m.separation.vessels[0],
+                  m.separation.vessels[1], *m.separation.step, m.separation.steps_below_safety,
+                  s.success.safety_distance, unit);
+    out << buf;
   }
   std::snprintf(buf, sizeof buf, "  false alarms %d; isolated vessels %d; success %s\n",
                 m.false_alarms, m.isolated_vessels, m.success ? "yes" : "no");

@@ -212,6 +212,11 @@ class ScenarioParser {
     return v.get<std::string>();
   }
 
+  bool Boolean(const json& v, const std::string& path) const {
+    if (!v.is_boolean()) Fail(path, "expected true or false, got " + Describe(v));
+    return v.get<bool>();
+  }
+
   double Number(const json& v, const std::string& path) const {
     if (!v.is_number()) Fail(path, "expected a number, got " + Describe(v));
     const double x = v.get<double>();
@@ -828,7 +833,9 @@ class ScenarioParser {
   }
 
   void ParseSuccess(const json& v, SuccessConfig* c) const {
-    CheckKeys(v, "success", {"tolerance", "hold", "settle_within", "recover_within", "diverged"});
+    CheckKeys(v, "success",
+              {"tolerance", "hold", "settle_within", "recover_within", "diverged",
+               "safety_distance", "fail_on_collision"});
     const int int_max = std::numeric_limits<int>::max();
     if (const json* x = Find(v, "tolerance")) c->tolerance = Positive(*x, "success.tolerance");
     if (const json* x = Find(v, "hold")) c->hold = Integer(*x, "success.hold", 1, int_max);
@@ -842,6 +849,12 @@ class ScenarioParser {
     if (!(c->diverged > c->tolerance)) {
       Fail("success.diverged", "must exceed success.tolerance = " + FormatNumber(c->tolerance) +
                                    ", got " + FormatNumber(c->diverged));
+    }
+    if (const json* x = Find(v, "safety_distance")) {
+      c->safety_distance = NonNegative(*x, "success.safety_distance");
+    }
+    if (const json* x = Find(v, "fail_on_collision")) {
+      c->fail_on_collision = Boolean(*x, "success.fail_on_collision");
     }
   }
 
@@ -1533,7 +1546,9 @@ json ScenarioToJson(const Scenario& s) {
                     {"hold", s.success.hold},
                     {"settle_within", s.success.settle_within},
                     {"recover_within", s.success.recover_within},
-                    {"diverged", s.success.diverged}};
+                    {"diverged", s.success.diverged},
+                    {"safety_distance", s.success.safety_distance},
+                    {"fail_on_collision", s.success.fail_on_collision}};
   return doc;
 }
 

@@ -71,6 +71,7 @@ struct FleetSimulation::Impl {
   std::vector<std::array<bool, 2>> solved;
   bool clock_started = false;
   double step_cpu0 = 0.0, step_wall0 = 0.0;
+  std::vector<Eigen::Vector2d> positions;  // scratch of RecordErrors
 
   Impl(const Scenario& scenario, const TrialOptions& opts, TrialWorkspace* ws)
       : s(scenario),
@@ -190,9 +191,11 @@ struct FleetSimulation::Impl {
     double formation = 0.0, shape = 0.0;
     bool finite = true;
     const Eigen::Vector2d leader = plant.state(0).pose.head<2>();
+    positions.resize(n);
     for (int i = 0; i < n; ++i) {
       const VesselState& v = plant.state(i);
       const Eigen::Vector2d p = v.pose.head<2>();
+      positions[i] = p;
       // std::max would drop a NaN: every term is checked (SPEC §11).
       const double slot_error = (p - (ref + context.slot_world[i])).norm();
       finite = finite && v.pose.allFinite() && v.nu.allFinite() && std::isfinite(slot_error);
@@ -205,6 +208,7 @@ struct FleetSimulation::Impl {
     if (!finite) formation = shape = std::numeric_limits<double>::infinity();
     result.formation_error.push_back(formation);
     result.shape_error.push_back(shape);
+    result.separation.push_back(ClosestPair(positions));
     if (!finite || formation > s.success.diverged) diverged = true;
   }
 
@@ -243,6 +247,7 @@ struct FleetSimulation::Impl {
       // the error series ends here and the trial counts as diverged.
       result.formation_error.pop_back();
       result.shape_error.pop_back();
+      result.separation.pop_back();
       ++t;
       return false;
     }
@@ -293,6 +298,7 @@ struct FleetSimulation::Impl {
     outcome.formation_error = &result.formation_error;
     outcome.declarations = &declarations;
     outcome.diverged = diverged;
+    outcome.separation = &result.separation;
     for (int i = 1; i < n; ++i) outcome.isolated_vessels += fleet[i].HasHealthySender() ? 0 : 1;
     if (result.steps_run > 0) {
       for (int i = 0; i < n; ++i) outcome.vessels_on_fallback += solved[i][0] && solved[i][1] ? 0 : 1;

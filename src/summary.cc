@@ -602,6 +602,24 @@ TrialMetrics TrialMetricsFromJson(const json& m, const std::string& source) {
     out.scores.stealth_margin = real(scores, "stealth_margin", "scores.");
     out.scores.detection_delay = real(scores, "detection_delay", "scores.");
   }
+  // Likewise for the collision measures (left empty).
+  if (m.contains("separation")) {
+    const json& sep = m["separation"];
+    if (!sep.is_object()) fail("separation", "expected an object");
+    if (!get(sep, "min_distance", "separation.").is_null()) {
+      out.separation.min_distance = real(sep, "min_distance", "separation.");
+      out.separation.step = optional_int(sep, "step", "separation.");
+      const json& v = get(sep, "vessels", "separation.");
+      if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() ||
+          !v[1].is_number_integer()) {
+        fail("separation.vessels", "expected [i, j]");
+      }
+      out.separation.vessels = {v[0].get<int>(), v[1].get<int>()};
+    }
+    const std::optional<int> below = optional_int(sep, "steps_below_safety", "separation.");
+    if (!below || *below < 0) fail("separation.steps_below_safety", "expected an integer >= 0");
+    out.separation.steps_below_safety = *below;
+  }
   return out;
 }
 

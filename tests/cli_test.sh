@@ -55,6 +55,10 @@ expect_bad cut_off "cut_off.json: topology" "$tmp/cut_off.json"
 expect_bad missing_file "does_not_exist.json" "$tmp/does_not_exist.json"
 expect_bad bad_set "pv.sigma" "$src/experiments/paper.json" --set pv.sigma=-1
 expect_bad unknown_set "pv.nope" "$src/experiments/paper.json" --set pv.nope=1
+expect_bad bad_safety "paper.json: success.safety_distance" "$src/experiments/paper.json" \
+  --set success.safety_distance=-0.5
+expect_bad bad_fail_on_collision "paper.json: success.fail_on_collision" \
+  "$src/experiments/paper.json" --set success.fail_on_collision=1
 
 # An existing output file survives a failing run untouched.
 echo keep > "$tmp/keep.json"
@@ -290,6 +294,21 @@ check "non-finite reference: diverged, not a success" \
   'grep -q "DIVERGED" "$tmp/nan.out" && grep -q "success no" "$tmp/nan.out"'
 check "non-finite reference: no NaN solve statistics: $(grep layer "$tmp/nan.out" | head -c 200)" \
   '! grep "layer:" "$tmp/nan.out" | grep -q nan'
+
+# Collisions: vessels 1 and 5 of the paper start at the same point (SPEC D13),
+# so the run's minimum separation is 0 at step 0 between them; with
+# fail_on_collision and a safety distance the converged run is no success.
+"$cli" run "$src/experiments/paper.json" --set steps=25 --set success.safety_distance=0.5 \
+  --out "$tmp/sep.json" --quiet
+check "collisions: minimum separation 0 between vessels 1 and 5 at step 0, a success" \
+  "$py -c 'import json,sys; m=json.load(open(sys.argv[1]))[\"metrics\"]; s=m[\"separation\"]
+sys.exit(not (s[\"min_distance\"]==0 and s[\"vessels\"]==[1,5] and s[\"step\"]==0 and
+  s[\"collision\"] and s[\"steps_below_safety\"]>=1 and m[\"success\"]))' \"\$tmp/sep.json\""
+"$cli" run "$src/experiments/paper.json" --set steps=25 --set success.safety_distance=0.5 \
+  --set success.fail_on_collision=true --out "$tmp/sep_fail.json" --quiet
+check "collisions: fail_on_collision makes the collided run no success" \
+  "$py -c 'import json,sys; sys.exit(json.load(open(sys.argv[1]))[\"metrics\"][\"success\"])' \
+  \"\$tmp/sep_fail.json\""
 
 echo "$passes passed, $failures failed"
 [[ $failures -eq 0 ]]

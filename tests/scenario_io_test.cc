@@ -102,6 +102,8 @@ TEST(ScenarioDefaultsTest, HasEveryKeyOfTheSpec) {
   EXPECT_EQ(d["disturbance"]["gust"]["tau"], 10.0);
   EXPECT_EQ(d["faults"], json::array());
   EXPECT_EQ(d["success"]["diverged"], 100.0);
+  EXPECT_EQ(d["success"]["safety_distance"], 0.0);
+  EXPECT_EQ(d["success"]["fail_on_collision"], false);
 }
 
 TEST(ScenarioFromJsonTest, EmptyDocumentIsThePaperScenario) {
@@ -157,7 +159,7 @@ TEST(ScenarioFromJsonTest, NonDefaultScenarioRoundTrips) {
                 "direction": 1.57},
                {"type": "actuator", "agent": 3, "start": 0, "end": 80, "magnitude": 0.5}],
     "success": {"tolerance": 0.2, "hold": 5, "settle_within": 30, "recover_within": 15,
-                "diverged": 50}
+                "diverged": 50, "safety_distance": 0.4, "fail_on_collision": true}
   })");
   // Edge 2->3 is active, so a backup 2->3 would be a duplicate; drop it.
   json fixed = doc;
@@ -175,6 +177,8 @@ TEST(ScenarioFromJsonTest, NonDefaultScenarioRoundTrips) {
   EXPECT_EQ(s.faults[0].link, (std::array<int, 2>{1, 2}));
   EXPECT_EQ(s.faults[1].agent, 3);
   EXPECT_DOUBLE_EQ(s.disturbance.force.sway, 0.2);
+  EXPECT_DOUBLE_EQ(s.success.safety_distance, 0.4);
+  EXPECT_TRUE(s.success.fail_on_collision);
   const json resolved = ScenarioToJson(s);
   EXPECT_FALSE(resolved["faults"][0].contains("agent"));
   EXPECT_FALSE(resolved["faults"][1].contains("link"));
@@ -267,6 +271,9 @@ TEST(ScenarioFromJsonTest, RangeChecksNameTheirPath) {
       {"success.settle_within", -1},
       {"success.recover_within", -1},
       {"success.diverged", 0.05},
+      {"success.safety_distance", -0.1},
+      {"success.fail_on_collision", 1},
+      {"success.fail_on_collision", "yes"},
   };
   for (const auto& [path, value] : cases) {
     const InputError e = ExpectInputError(DefaultsWith(path, value));
@@ -420,7 +427,8 @@ TEST(ScenarioPathTest, ValidPaths) {
        {"pv.sigma", "horizon.np", "faults[0].start", "faults[12].link[1]", "faults[3]", "faults",
         "initial.poses[2][1]", "initial.velocities[1][0]", "formation.offsets[1]", "upper.Q[0]",
         "topology.backups.4", "topology.backups.5[0]", "topology.edges[7]", "disturbance.gust.std",
-        "integrator_dt", "lower.np", "upper"}) {
+        "integrator_dt", "lower.np", "upper", "success.safety_distance",
+        "success.fail_on_collision"}) {
     EXPECT_TRUE(IsValidScenarioPath(path, &why)) << path << ": " << why;
   }
 }

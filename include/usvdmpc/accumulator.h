@@ -113,6 +113,11 @@ class CellAccumulator {
   IntHistogram converged_step_;
   LogHistogram peak_{kLengthScale}, final_{kLengthScale}, rms_{kLengthScale},
       fault_peak_{kLengthScale};
+  // Collisions: the trial's minimum separation, its steps below the safety
+  // distance, and how many trials had any.
+  long long collision_trials_ = 0;
+  LogHistogram min_separation_{kLengthScale};
+  IntHistogram steps_below_safety_;
   Layer upper_, lower_;
   Clocks clocks_;
   std::vector<Error> errors_;  // the lowest trial indices, at most kErrorsKept

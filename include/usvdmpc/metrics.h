@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "usvdmpc/scenario.h"
 
 namespace usvdmpc {
@@ -88,6 +90,36 @@ const char* ToString(ScoreKind score);
 std::optional<ScoreKind> ScoreKindFromString(const std::string& name);
 double ScoreOf(const RobustnessScores& scores, ScoreKind score);
 
+// The closest pair of vessels at one step.
+struct PairSeparation {
+  double distance = std::numeric_limits<double>::infinity();  // infinite with < 2 vessels
+  int first = 0, second = 0;  // 1-based ids, first < second; 0 with < 2 vessels
+};
+
+// min over pairs i < j of |p_i - p_j| (true positions, L); a tie goes to the
+// pair that comes first in (i, j) order. A pair with a non-finite distance
+// is never the closest (a diverged step is not recorded anyway).
+PairSeparation ClosestPair(const std::vector<Eigen::Vector2d>& positions);
+
+// Collisions over a trial, from the per-step closest pairs d(t):
+//   min_distance        min over the steps run of d(t), at its first step
+//                       and pair (null with < 2 vessels);
+//   steps_below_safety  #{t : d(t) < success.safety_distance} (0 when the
+//                       distance is 0: a distance is never below 0);
+//   collision           steps_below_safety > 0 (with
+//                       success.fail_on_collision, not a success).
+struct SeparationMetrics {
+  std::optional<double> min_distance;
+  std::optional<int> step;
+  std::array<int, 2> vessels{0, 0};
+  int steps_below_safety = 0;
+  bool collision() const { return steps_below_safety > 0; }
+};
+
+// From the per-step closest pairs (t < steps run).
+SeparationMetrics ComputeSeparation(const std::vector<PairSeparation>& per_step,
+                                    double safety_distance);
+
 struct TrialMetrics {
   std::optional<int> converged_step;  // first step in band; null if none
   double final_formation_error = 0.0;
@@ -101,6 +133,8 @@ struct TrialMetrics {
   bool post_verification = false;  // detection figures are meaningful
   std::vector<FaultMetrics> faults;
   RobustnessScores scores;
+  // Absent (default) in lines written before collisions were measured.
+  SeparationMetrics separation;
 
   // The longest closed excursion, 0 when none; unrecovered() says whether
   // one is still open.
@@ -127,6 +161,7 @@ struct TrialOutcome {
   // Vessels whose every solve of a layer failed: they ran on the fallback
   // (the warm start) alone, so the trial is not a success whatever E did.
   int vessels_on_fallback = 0;
+  const std::vector<PairSeparation>* separation = nullptr;  // per step; null: not measured
 };
 
 // SPEC §11 from the formation error series and the declarations; a trial

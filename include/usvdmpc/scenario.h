@@ -155,6 +155,11 @@ struct SuccessConfig {
   int settle_within = 20;
   int recover_within = 10;
   double diverged = 100.0;
+  // A step is below the safety distance when two vessels are closer than
+  // this (L); 0: never. With fail_on_collision a trial with such a step is
+  // not a success.
+  double safety_distance = 0.0;
+  bool fail_on_collision = false;
 };
 
 struct Scenario {

@@ -85,6 +85,7 @@ struct TrialResult {
   int steps_run = 0;  // < steps when the trial diverged and was stopped
   std::vector<double> formation_error;  // E(t)
   std::vector<double> shape_error;      // S(t)
+  std::vector<PairSeparation> separation;  // the closest pair at t (true positions)
   std::vector<VesselTrace> vessels;     // empty unless record_trace
   std::vector<Event> events;
   LayerSolveRecord upper, lower;
