@@ -116,6 +116,15 @@ bool IsLinkFault(FaultType f) {
   return false;
 }
 
+namespace {
+bool AllZero(const std::array<double, 3>& a) { return a[0] == 0.0 && a[1] == 0.0 && a[2] == 0.0; }
+}  // namespace
+
+bool SensingConfig::exact_pose() const { return AllZero(pose_std) && AllZero(pose_bias); }
+bool SensingConfig::exact_velocity() const {
+  return AllZero(velocity_std) && AllZero(velocity_bias);
+}
+
 AlgorithmFeatures FeaturesOf(Algorithm a) {
   // SPEC §9: Algorithm 1 has every term and post-verification, Algorithm 3
   // drops the F term and verification, Algorithm 2 keeps only the tracking.

@@ -104,7 +104,7 @@ class ScenarioParser {
     CheckKeys(doc, "",
               {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
                "algorithm", "horizon", "upper", "lower", "reference", "formation", "initial",
-               "topology", "pv", "disturbance", "faults", "controller", "success"});
+               "topology", "pv", "disturbance", "sensing", "faults", "controller", "success"});
     Scenario s;
     if (const json* v = Find(doc, "name")) s.name = String(*v, "name");
     if (const json* v = Find(doc, "steps")) s.steps = Capped(*v, "steps", 1, kMaxSteps);
@@ -156,6 +156,7 @@ class ScenarioParser {
     ParseTopology(Find(doc, "topology"), &s);
     if (const json* v = Find(doc, "pv")) ParsePv(*v, &s.pv);
     if (const json* v = Find(doc, "disturbance")) ParseDisturbance(*v, &s.disturbance);
+    if (const json* v = Find(doc, "sensing")) ParseSensing(*v, &s.sensing);
     if (const json* v = Find(doc, "faults")) ParseFaults(*v, &s);
     if (const json* v = Find(doc, "controller")) ParseController(*v, &s.controller);
     if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
@@ -732,6 +733,18 @@ class ScenarioParser {
       CheckKeys(*g, "disturbance.gust", {"std", "tau"});
       if (const json* x = Find(*g, "std")) d->gust.std = NonNegative(*x, "disturbance.gust.std");
       if (const json* x = Find(*g, "tau")) d->gust.tau = Positive(*x, "disturbance.gust.tau");
+    }
+  }
+
+  void ParseSensing(const json& v, SensingConfig* c) const {
+    CheckKeys(v, "sensing", {"pose_std", "pose_bias", "velocity_std", "velocity_bias"});
+    if (const json* x = Find(v, "pose_std")) c->pose_std = Weights<3>(*x, "sensing.pose_std");
+    if (const json* x = Find(v, "pose_bias")) c->pose_bias = Vector<3>(*x, "sensing.pose_bias");
+    if (const json* x = Find(v, "velocity_std")) {
+      c->velocity_std = Weights<3>(*x, "sensing.velocity_std");
+    }
+    if (const json* x = Find(v, "velocity_bias")) {
+      c->velocity_bias = Vector<3>(*x, "sensing.velocity_bias");
     }
   }
 
@@ -1523,6 +1536,10 @@ json ScenarioToJson(const Scenario& s) {
       {"current", {{"speed", d.current.speed}, {"direction", d.current.direction}}},
       {"force", {{"surge", d.force.surge}, {"sway", d.force.sway}, {"yaw", d.force.yaw}}},
       {"gust", {{"std", d.gust.std}, {"tau", d.gust.tau}}}};
+  doc["sensing"] = {{"pose_std", s.sensing.pose_std},
+                    {"pose_bias", s.sensing.pose_bias},
+                    {"velocity_std", s.sensing.velocity_std},
+                    {"velocity_bias", s.sensing.velocity_bias}};
   json faults = json::array();
   for (const FaultConfig& f : s.faults) {
     json fault = {{"type", ToString(f.type)},

@@ -9,6 +9,7 @@
 #include "usvdmpc/geometry.h"
 #include "usvdmpc/network.h"
 #include "usvdmpc/plant.h"
+#include "usvdmpc/sensing.h"
 #include "usvdmpc/topology.h"
 #include "usvdmpc/vessel.h"
 
@@ -59,6 +60,7 @@ struct FleetSimulation::Impl {
   VesselModel controller_model;  // what both layers predict with (SPEC §15 `controller`)
   ControllerContext context;
   Plant plant;
+  Sensing sensing;
   Network network;
   UpperLayerSolver* upper_solver;
   LowerLayerSolver* lower_solver;
@@ -72,6 +74,8 @@ struct FleetSimulation::Impl {
   bool clock_started = false;
   double step_cpu0 = 0.0, step_wall0 = 0.0;
   std::vector<Eigen::Vector2d> positions;  // scratch of RecordErrors
+  // What each vessel measures of itself at the start of the step.
+  std::vector<Eigen::Vector3d> measured_pose, measured_nu;
 
   Impl(const Scenario& scenario, const TrialOptions& opts, TrialWorkspace* ws)
       : s(scenario),
@@ -83,11 +87,14 @@ struct FleetSimulation::Impl {
              scenario.controller.damping_error})),
         context(scenario, controller_model),
         plant(scenario, model, opts.seed, opts.trial_index),
+        sensing(scenario.sensing, opts.seed, opts.trial_index),
         network(scenario, opts.seed, opts.trial_index) {
     upper_solver = &ws->upper(context.upper);
     lower_solver = &ws->lower(controller_model, context.lower);
     n = s.num_vessels();
     solved.assign(n, {false, false});
+    measured_pose.resize(n);
+    measured_nu.resize(n);
     // Before step 0 (SPEC D16): every vessel has accepted every sender's
     // initial message, on active and backup links alike.
     fleet.reserve(n);
@@ -137,8 +144,8 @@ struct FleetSimulation::Impl {
   void PlanAll() {
     for (int i = 0; i < n; ++i) {
       const UpperLayerSolution& u =
-          fleet[i].Plan(t, plant.state(i).pose, plant.state(i).nu, upper_solver,
-                        options.observe_upper, Injected(i, Layer::kUpper));
+          fleet[i].Plan(t, measured_pose[i], measured_nu[i], upper_solver, options.observe_upper,
+                        Injected(i, Layer::kUpper));
       RecordSolve(u.solve_us, u.iterations, u.status, &result.upper, i, Layer::kUpper);
       result.upper.max_terminal_residual =
           std::max(result.upper.max_terminal_residual, u.terminal_residual);
@@ -170,8 +177,8 @@ struct FleetSimulation::Impl {
     for (int q = 0; q < s.lower.substeps; ++q) {
       for (int i = 0; i < n; ++i) {
         const LowerLayerSolution& l =
-            fleet[i].Control(t, q, plant.lower_velocity(i), lower_solver, options.observe_lower,
-                             Injected(i, Layer::kLower));
+            fleet[i].Control(t, q, sensing.LowerVelocity(i, t, q, plant.lower_velocity(i)),
+                             lower_solver, options.observe_lower, Injected(i, Layer::kLower));
         RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower);
       }
       for (int i = 0; i < n; ++i) {
@@ -251,9 +258,13 @@ struct FleetSimulation::Impl {
       ++t;
       return false;
     }
+    // SPEC §6.2 steps 1-2: the controllers see the measurement, the metrics
+    // above the truth.
     for (int i = 0; i < n; ++i) {
+      measured_pose[i] = sensing.Pose(i, t, plant.state(i).pose);
+      measured_nu[i] = sensing.Velocity(i, t, plant.state(i).nu);
       fleet[i].EstimateReference(t);
-      fleet[i].Compensate(plant.state(i).pose);
+      fleet[i].Compensate(measured_pose[i]);
     }
     PlanAll();
     std::vector<std::vector<ResidualRecord>>* residuals = nullptr;

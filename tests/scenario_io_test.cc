@@ -75,11 +75,11 @@ TEST(ScenarioDefaultsTest, HasEveryKeyOfTheSpec) {
   const json& d = ScenarioDefaults();
   for (const char* key : {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
                           "algorithm", "horizon", "upper", "lower", "reference", "formation",
-                          "initial", "topology", "pv", "disturbance", "faults", "controller",
-                          "success"}) {
+                          "initial", "topology", "pv", "disturbance", "sensing", "faults",
+                          "controller", "success"}) {
     EXPECT_TRUE(d.contains(key)) << key;
   }
-  EXPECT_EQ(d.size(), 20u);
+  EXPECT_EQ(d.size(), 21u);
   // The vessel preset's, and the generators unset.
   EXPECT_TRUE(d["length_unit"].is_null());
   EXPECT_TRUE(d["lower"]["input_reference"].is_null());
@@ -104,6 +104,8 @@ TEST(ScenarioDefaultsTest, HasEveryKeyOfTheSpec) {
   EXPECT_EQ(d["success"]["diverged"], 100.0);
   EXPECT_EQ(d["success"]["safety_distance"], 0.0);
   EXPECT_EQ(d["success"]["fail_on_collision"], false);
+  EXPECT_EQ(d["sensing"]["pose_std"], json::array({0, 0, 0}));
+  EXPECT_EQ(d["sensing"]["velocity_bias"], json::array({0, 0, 0}));
 }
 
 TEST(ScenarioFromJsonTest, EmptyDocumentIsThePaperScenario) {
@@ -159,7 +161,9 @@ TEST(ScenarioFromJsonTest, NonDefaultScenarioRoundTrips) {
                 "direction": 1.57},
                {"type": "actuator", "agent": 3, "start": 0, "end": 80, "magnitude": 0.5}],
     "success": {"tolerance": 0.2, "hold": 5, "settle_within": 30, "recover_within": 15,
-                "diverged": 50, "safety_distance": 0.4, "fail_on_collision": true}
+                "diverged": 50, "safety_distance": 0.4, "fail_on_collision": true},
+    "sensing": {"pose_std": [0.1, 0.1, 0.01], "pose_bias": [0, -0.2, 0],
+                "velocity_std": [0.05, 0, 0], "velocity_bias": [0.01, 0, 0]}
   })");
   // Edge 2->3 is active, so a backup 2->3 would be a duplicate; drop it.
   json fixed = doc;
@@ -179,6 +183,8 @@ TEST(ScenarioFromJsonTest, NonDefaultScenarioRoundTrips) {
   EXPECT_DOUBLE_EQ(s.disturbance.force.sway, 0.2);
   EXPECT_DOUBLE_EQ(s.success.safety_distance, 0.4);
   EXPECT_TRUE(s.success.fail_on_collision);
+  EXPECT_EQ(s.sensing.pose_bias, (std::array<double, 3>{0, -0.2, 0}));
+  EXPECT_EQ(s.sensing.velocity_std, (std::array<double, 3>{0.05, 0, 0}));
   const json resolved = ScenarioToJson(s);
   EXPECT_FALSE(resolved["faults"][0].contains("agent"));
   EXPECT_FALSE(resolved["faults"][1].contains("link"));
@@ -274,6 +280,11 @@ TEST(ScenarioFromJsonTest, RangeChecksNameTheirPath) {
       {"success.safety_distance", -0.1},
       {"success.fail_on_collision", 1},
       {"success.fail_on_collision", "yes"},
+      {"sensing.pose_std[1]", -0.1},
+      {"sensing.pose_std", json::array({0.1, 0.1})},
+      {"sensing.pose_bias[2]", "x"},
+      {"sensing.velocity_std[0]", -1},
+      {"sensing.velocity_bias", 0.1},
   };
   for (const auto& [path, value] : cases) {
     const InputError e = ExpectInputError(DefaultsWith(path, value));
@@ -428,7 +439,7 @@ TEST(ScenarioPathTest, ValidPaths) {
         "initial.poses[2][1]", "initial.velocities[1][0]", "formation.offsets[1]", "upper.Q[0]",
         "topology.backups.4", "topology.backups.5[0]", "topology.edges[7]", "disturbance.gust.std",
         "integrator_dt", "lower.np", "upper", "success.safety_distance",
-        "success.fail_on_collision"}) {
+        "success.fail_on_collision", "sensing.pose_std[2]", "sensing.velocity_bias"}) {
     EXPECT_TRUE(IsValidScenarioPath(path, &why)) << path << ": " << why;
   }
 }

@@ -19,7 +19,13 @@ inline uint64_t Mix64(uint64_t z) {
   return z ^ (z >> 31);
 }
 
-enum class StreamKind : uint64_t { kDraws = 1, kGust = 2, kLinkNoise = 3 };
+enum class StreamKind : uint64_t {
+  kDraws = 1,
+  kGust = 2,
+  kLinkNoise = 3,
+  kSensing = 4,       // (vessel, step): the pose and velocity measured at a step
+  kLowerSensing = 5,  // (vessel, step << 32 | period): the lower layer's velocity
+};
 
 // xoshiro256** seeded from a mixed key.
 class Rng {

@@ -129,6 +129,18 @@ struct DisturbanceConfig {
   GustConfig gust;
 };
 
+// What each vessel measures of its own state (SPEC §6.2 step 2): the truth
+// plus a constant bias plus independent zero-mean Gaussian noise, per
+// component, drawn afresh at every measurement. The metrics use the truth.
+struct SensingConfig {
+  std::array<double, 3> pose_std{0, 0, 0};   // x, y (L), psi (rad): world frame
+  std::array<double, 3> pose_bias{0, 0, 0};
+  std::array<double, 3> velocity_std{0, 0, 0};  // u, v (L/s), r (rad/s): body frame
+  std::array<double, 3> velocity_bias{0, 0, 0};
+  bool exact_pose() const;
+  bool exact_velocity() const;
+};
+
 struct FaultConfig {
   FaultType type = FaultType::kBias;
   std::array<int, 2> link{0, 0};  // [sender, receiver] for link faults
@@ -186,6 +198,7 @@ struct Scenario {
   TopologyConfig topology;
   PvConfig pv;
   DisturbanceConfig disturbance;
+  SensingConfig sensing;
   std::vector<FaultConfig> faults;
   ControllerConfig controller;
   SuccessConfig success;
