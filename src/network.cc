@@ -97,8 +97,26 @@ std::optional<Message> DeliverMessage(const Scenario& s,
 Network::Network(const Scenario& scenario, uint64_t seed, uint64_t trial)
     : s_(scenario), seed_(seed), trial_(trial), replay_store_(scenario.faults.size()) {}
 
+bool MessageLost(const NetworkConfig& network,
+                 int sender,
+                 int receiver,
+                 int t,
+                 uint64_t seed,
+                 uint64_t trial) {
+  const double p = network.LossOn(sender, receiver);
+  if (p <= 0.0) return false;
+  const uint64_t link = static_cast<uint64_t>(sender) << 16 | static_cast<uint64_t>(receiver);
+  Rng rng(seed, trial, StreamKind::kMessageLoss, link, static_cast<uint64_t>(t));
+  return rng.Uniform() < p;
+}
+
 std::optional<Message> Network::Deliver(int sender, int receiver, int t, const Message& genuine) {
-  return DeliverMessage(s_, sender, receiver, t, genuine, seed_, trial_, &replay_store_);
+  // The faults first, so that what a replay records does not depend on the
+  // channel; then the channel loses the message, corrupted or not.
+  std::optional<Message> m =
+      DeliverMessage(s_, sender, receiver, t, genuine, seed_, trial_, &replay_store_);
+  if (m && MessageLost(s_.network, sender, receiver, t, seed_, trial_)) return std::nullopt;
+  return m;
 }
 
 }  // namespace usvdmpc

@@ -125,6 +125,13 @@ bool SensingConfig::exact_velocity() const {
   return AllZero(velocity_std) && AllZero(velocity_bias);
 }
 
+double NetworkConfig::LossOn(int sender, int receiver) const {
+  for (const LinkLossConfig& l : links) {
+    if (l.link[0] == sender && l.link[1] == receiver) return l.loss;
+  }
+  return loss;
+}
+
 AlgorithmFeatures FeaturesOf(Algorithm a) {
   // SPEC §9: Algorithm 1 has every term and post-verification, Algorithm 3
   // drops the F term and verification, Algorithm 2 keeps only the tracking.

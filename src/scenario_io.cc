@@ -104,7 +104,8 @@ class ScenarioParser {
     CheckKeys(doc, "",
               {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
                "algorithm", "horizon", "upper", "lower", "reference", "formation", "initial",
-               "topology", "pv", "disturbance", "sensing", "faults", "controller", "success"});
+               "topology", "pv", "disturbance", "sensing", "network", "faults", "controller",
+               "success"});
     Scenario s;
     if (const json* v = Find(doc, "name")) s.name = String(*v, "name");
     if (const json* v = Find(doc, "steps")) s.steps = Capped(*v, "steps", 1, kMaxSteps);
@@ -157,6 +158,7 @@ class ScenarioParser {
     if (const json* v = Find(doc, "pv")) ParsePv(*v, &s.pv);
     if (const json* v = Find(doc, "disturbance")) ParseDisturbance(*v, &s.disturbance);
     if (const json* v = Find(doc, "sensing")) ParseSensing(*v, &s.sensing);
+    if (const json* v = Find(doc, "network")) ParseNetwork(*v, &s);
     if (const json* v = Find(doc, "faults")) ParseFaults(*v, &s);
     if (const json* v = Find(doc, "controller")) ParseController(*v, &s.controller);
     if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
@@ -748,6 +750,42 @@ class ScenarioParser {
     }
   }
 
+  double Probability(const json& v, const std::string& path) const {
+    const double x = Number(v, path);
+    if (!(x >= 0.0 && x <= 1.0)) Fail(path, "a probability in [0, 1], got " + FormatNumber(x));
+    return x;
+  }
+
+  void ParseNetwork(const json& v, Scenario* s) const {
+    CheckKeys(v, "network", {"loss", "links"});
+    NetworkConfig& c = s->network;
+    if (const json* x = Find(v, "loss")) c.loss = Probability(*x, "network.loss");
+    if (const json* x = Find(v, "links")) {
+      List(*x, "network.links");
+      const Topology topology = BuildTopology(s->topology, s->num_vessels());
+      c.links.clear();
+      for (std::size_t k = 0; k < x->size(); ++k) {
+        const std::string path = Element("network.links", k);
+        const json& e = (*x)[k];
+        CheckKeys(e, path, {"link", "loss"});
+        LinkLossConfig l;
+        const json* link = Find(e, "link");
+        if (!link) Fail(Child(path, "link"), "required");
+        l.link = Link(*link, Child(path, "link"), topology);
+        for (const LinkLossConfig& before : c.links) {
+          if (before.link == l.link) {
+            Fail(Child(path, "link"), "link " + std::to_string(l.link[0]) + "->" +
+                                          std::to_string(l.link[1]) + " is listed twice");
+          }
+        }
+        const json* loss = Find(e, "loss");
+        if (!loss) Fail(Child(path, "loss"), "required");
+        l.loss = Probability(*loss, Child(path, "loss"));
+        c.links.push_back(l);
+      }
+    }
+  }
+
   void ParseFaults(const json& v, Scenario* s) const {
     List(v, "faults");
     if (v.size() > static_cast<std::size_t>(kMaxFaults)) {
@@ -1001,6 +1039,7 @@ const json& PathSchema() {
     s["initial"]["velocities"] = list_of(json::array({0.0, 0.0, 0.0}));
     s["topology"]["edges"] = list_of(json::array({0, 0}));
     s["topology"]["backups"] = json{{kMapMarker, list_of(0)}};
+    s["network"]["links"] = list_of(json{{"link", json::array({0, 0})}, {"loss", 0.0}});
     s["faults"] = list_of(json{{"type", "bias"},
                                {"link", json::array({0, 0})},
                                {"agent", 0},
@@ -1540,6 +1579,11 @@ json ScenarioToJson(const Scenario& s) {
                     {"pose_bias", s.sensing.pose_bias},
                     {"velocity_std", s.sensing.velocity_std},
                     {"velocity_bias", s.sensing.velocity_bias}};
+  json loss_links = json::array();
+  for (const LinkLossConfig& l : s.network.links) {
+    loss_links.push_back({{"link", l.link}, {"loss", l.loss}});
+  }
+  doc["network"] = {{"loss", s.network.loss}, {"links", loss_links}};
   json faults = json::array();
   for (const FaultConfig& f : s.faults) {
     json fault = {{"type", ToString(f.type)},

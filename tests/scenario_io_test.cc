@@ -75,11 +75,11 @@ TEST(ScenarioDefaultsTest, HasEveryKeyOfTheSpec) {
   const json& d = ScenarioDefaults();
   for (const char* key : {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
                           "algorithm", "horizon", "upper", "lower", "reference", "formation",
-                          "initial", "topology", "pv", "disturbance", "sensing", "faults",
-                          "controller", "success"}) {
+                          "initial", "topology", "pv", "disturbance", "sensing", "network",
+                          "faults", "controller", "success"}) {
     EXPECT_TRUE(d.contains(key)) << key;
   }
-  EXPECT_EQ(d.size(), 21u);
+  EXPECT_EQ(d.size(), 22u);
   // The vessel preset's, and the generators unset.
   EXPECT_TRUE(d["length_unit"].is_null());
   EXPECT_TRUE(d["lower"]["input_reference"].is_null());
@@ -106,6 +106,8 @@ TEST(ScenarioDefaultsTest, HasEveryKeyOfTheSpec) {
   EXPECT_EQ(d["success"]["fail_on_collision"], false);
   EXPECT_EQ(d["sensing"]["pose_std"], json::array({0, 0, 0}));
   EXPECT_EQ(d["sensing"]["velocity_bias"], json::array({0, 0, 0}));
+  EXPECT_EQ(d["network"]["loss"], 0.0);
+  EXPECT_EQ(d["network"]["links"], json::array());
 }
 
 TEST(ScenarioFromJsonTest, EmptyDocumentIsThePaperScenario) {
@@ -163,7 +165,8 @@ TEST(ScenarioFromJsonTest, NonDefaultScenarioRoundTrips) {
     "success": {"tolerance": 0.2, "hold": 5, "settle_within": 30, "recover_within": 15,
                 "diverged": 50, "safety_distance": 0.4, "fail_on_collision": true},
     "sensing": {"pose_std": [0.1, 0.1, 0.01], "pose_bias": [0, -0.2, 0],
-                "velocity_std": [0.05, 0, 0], "velocity_bias": [0.01, 0, 0]}
+                "velocity_std": [0.05, 0, 0], "velocity_bias": [0.01, 0, 0]},
+    "network": {"loss": 0.1, "links": [{"link": [1, 2], "loss": 0.5}]}
   })");
   // Edge 2->3 is active, so a backup 2->3 would be a duplicate; drop it.
   json fixed = doc;
@@ -185,6 +188,8 @@ TEST(ScenarioFromJsonTest, NonDefaultScenarioRoundTrips) {
   EXPECT_TRUE(s.success.fail_on_collision);
   EXPECT_EQ(s.sensing.pose_bias, (std::array<double, 3>{0, -0.2, 0}));
   EXPECT_EQ(s.sensing.velocity_std, (std::array<double, 3>{0.05, 0, 0}));
+  EXPECT_DOUBLE_EQ(s.network.LossOn(1, 2), 0.5);
+  EXPECT_DOUBLE_EQ(s.network.LossOn(1, 3), 0.1);
   const json resolved = ScenarioToJson(s);
   EXPECT_FALSE(resolved["faults"][0].contains("agent"));
   EXPECT_FALSE(resolved["faults"][1].contains("link"));
@@ -285,6 +290,9 @@ TEST(ScenarioFromJsonTest, RangeChecksNameTheirPath) {
       {"sensing.pose_bias[2]", "x"},
       {"sensing.velocity_std[0]", -1},
       {"sensing.velocity_bias", 0.1},
+      {"network.loss", 1.5},
+      {"network.loss", -0.1},
+      {"network.links", json::object()},
   };
   for (const auto& [path, value] : cases) {
     const InputError e = ExpectInputError(DefaultsWith(path, value));
@@ -372,6 +380,34 @@ json BiasFault(const json& link) {
               {"end", 30},      {"magnitude", 1.0}, {"direction", 1.5707963267948966}};
 }
 
+TEST(ScenarioFromJsonTest, LossOnAMissingOrRepeatedLinkIsRejected) {
+  const json on_2_6 = json::array({json{{"link", json::array({2, 6})}, {"loss", 0.5}}});
+  const InputError e = ExpectInputError(DefaultsWith("network.links", on_2_6));
+  EXPECT_EQ(e.json_path(), "network.links[0].link");
+  EXPECT_TRUE(HasSubstr(e.message(), "2->6"));
+  const json twice = json::array({json{{"link", json::array({2, 4})}, {"loss", 0.5}},
+                                  json{{"link", json::array({2, 4})}, {"loss", 0.1}}});
+  const InputError e2 = ExpectInputError(DefaultsWith("network.links", twice));
+  EXPECT_EQ(e2.json_path(), "network.links[1].link");
+  EXPECT_TRUE(HasSubstr(e2.message(), "twice"));
+  const json unknown = json::array({json{{"link", json::array({2, 4})}, {"rate", 0.5}}});
+  EXPECT_EQ(ExpectInputError(DefaultsWith("network.links", unknown)).json_path(),
+            "network.links[0].rate");
+  EXPECT_EQ(ExpectInputError(DefaultsWith("network.links[0].loss", 0.5)).json_path(),
+            "network.links[0].link");
+  EXPECT_EQ(ExpectInputError(DefaultsWith("network.links[0]", json{{"link", json::array({1, 2})}}))
+                .json_path(),
+            "network.links[0].loss");
+  EXPECT_EQ(ExpectInputError(DefaultsWith("network.links[0]",
+                                          json{{"link", json::array({1, 2})}, {"loss", 2}}))
+                .json_path(),
+            "network.links[0].loss");
+  // A backup link may lose messages too.
+  const json backup = json::array({json{{"link", json::array({5, 4})}, {"loss", 1}}});
+  EXPECT_DOUBLE_EQ(ScenarioFromJson(DefaultsWith("network.links", backup), "t").network.LossOn(5, 4),
+                   1.0);
+}
+
 TEST(ScenarioFromJsonTest, FaultOnAMissingLinkIsRejected) {
   const InputError e = ExpectInputError(DefaultsWith("faults[0]", BiasFault({2, 6})));
   EXPECT_EQ(e.json_path(), "faults[0].link");
@@ -439,7 +475,8 @@ TEST(ScenarioPathTest, ValidPaths) {
         "initial.poses[2][1]", "initial.velocities[1][0]", "formation.offsets[1]", "upper.Q[0]",
         "topology.backups.4", "topology.backups.5[0]", "topology.edges[7]", "disturbance.gust.std",
         "integrator_dt", "lower.np", "upper", "success.safety_distance",
-        "success.fail_on_collision", "sensing.pose_std[2]", "sensing.velocity_bias"}) {
+        "success.fail_on_collision", "sensing.pose_std[2]", "sensing.velocity_bias", "network.loss",
+        "network.links[0].loss", "network.links[1].link[0]"}) {
     EXPECT_TRUE(IsValidScenarioPath(path, &why)) << path << ": " << why;
   }
 }

@@ -52,14 +52,26 @@ std::optional<Message> DeliverMessage(const Scenario& scenario,
 // True when fault f corrupts messages on sender -> receiver at step t.
 bool FaultActiveOnLink(const FaultConfig& f, int sender, int receiver, int t);
 
+// True when the message sent at step t on sender -> receiver (1-based) is
+// lost (SPEC §15 `network`): a Bernoulli draw with the link's probability
+// from the stream (seed, trial, message loss, sender << 16 | receiver, t),
+// so whether it is lost depends on nothing else; never drawn when the
+// probability is 0.
+bool MessageLost(const NetworkConfig& network,
+                 int sender,
+                 int receiver,
+                 int t,
+                 uint64_t seed,
+                 uint64_t trial);
+
 // The network of one trial: delivers each sender's message to each receiver
 // through the scenario's link and vessel faults (DeliverMessage), keeping
-// what a replay fault recorded.
+// what a replay fault recorded, and then loses it (MessageLost).
 class Network {
  public:
   Network(const Scenario& scenario, uint64_t seed, uint64_t trial);
   // The message sent at step t on sender -> receiver (1-based), as it
-  // arrives; nullopt when it is dropped.
+  // arrives; nullopt when it is dropped or lost.
   std::optional<Message> Deliver(int sender, int receiver, int t, const Message& genuine);
 
  private:

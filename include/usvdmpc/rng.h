@@ -25,6 +25,7 @@ enum class StreamKind : uint64_t {
   kLinkNoise = 3,
   kSensing = 4,       // (vessel, step): the pose and velocity measured at a step
   kLowerSensing = 5,  // (vessel, step << 32 | period): the lower layer's velocity
+  kMessageLoss = 6,   // (link, step): whether a message is lost
 };
 
 // xoshiro256** seeded from a mixed key.

@@ -141,6 +141,21 @@ struct SensingConfig {
   bool exact_velocity() const;
 };
 
+// Message loss apart from faults (SPEC §6.2 step 6): every message sent on
+// a link is lost with that link's probability, independently of every other
+// (Bernoulli). A lost message never reaches its receiver, so it is never
+// verified; the receiver counts it missing, as it does a dropped one.
+struct LinkLossConfig {
+  std::array<int, 2> link{0, 0};  // [sender, receiver], 1-based
+  double loss = 0.0;              // probability in [0, 1]
+};
+struct NetworkConfig {
+  double loss = 0.0;                  // every link's, unless listed in `links`
+  std::vector<LinkLossConfig> links;  // per-link probabilities, each link once
+  // The probability for sender -> receiver (1-based).
+  double LossOn(int sender, int receiver) const;
+};
+
 struct FaultConfig {
   FaultType type = FaultType::kBias;
   std::array<int, 2> link{0, 0};  // [sender, receiver] for link faults
@@ -199,6 +214,7 @@ struct Scenario {
   PvConfig pv;
   DisturbanceConfig disturbance;
   SensingConfig sensing;
+  NetworkConfig network;
   std::vector<FaultConfig> faults;
   ControllerConfig controller;
   SuccessConfig success;
