@@ -104,7 +104,8 @@ class ScenarioParser {
     CheckKeys(doc, "",
               {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
                "algorithm", "horizon", "upper", "lower", "reference", "formation", "initial",
-               "topology", "pv", "disturbance", "faults", "controller", "success"});
+               "topology", "pv", "disturbance", "sensing", "network", "faults", "controller",
+               "success"});
     Scenario s;
     if (const json* v = Find(doc, "name")) s.name = String(*v, "name");
     if (const json* v = Find(doc, "steps")) s.steps = Capped(*v, "steps", 1, kMaxSteps);
@@ -156,6 +157,8 @@ class ScenarioParser {
     ParseTopology(Find(doc, "topology"), &s);
     if (const json* v = Find(doc, "pv")) ParsePv(*v, &s.pv);
     if (const json* v = Find(doc, "disturbance")) ParseDisturbance(*v, &s.disturbance);
+    if (const json* v = Find(doc, "sensing")) ParseSensing(*v, &s.sensing);
+    if (const json* v = Find(doc, "network")) ParseNetwork(*v, &s);
     if (const json* v = Find(doc, "faults")) ParseFaults(*v, &s);
     if (const json* v = Find(doc, "controller")) ParseController(*v, &s.controller);
     if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
@@ -210,6 +213,11 @@ class ScenarioParser {
   std::string String(const json& v, const std::string& path) const {
     if (!v.is_string()) Fail(path, "expected a string, got " + Describe(v));
     return v.get<std::string>();
+  }
+
+  bool Boolean(const json& v, const std::string& path) const {
+    if (!v.is_boolean()) Fail(path, "expected true or false, got " + Describe(v));
+    return v.get<bool>();
   }
 
   double Number(const json& v, const std::string& path) const {
@@ -730,6 +738,54 @@ class ScenarioParser {
     }
   }
 
+  void ParseSensing(const json& v, SensingConfig* c) const {
+    CheckKeys(v, "sensing", {"pose_std", "pose_bias", "velocity_std", "velocity_bias"});
+    if (const json* x = Find(v, "pose_std")) c->pose_std = Weights<3>(*x, "sensing.pose_std");
+    if (const json* x = Find(v, "pose_bias")) c->pose_bias = Vector<3>(*x, "sensing.pose_bias");
+    if (const json* x = Find(v, "velocity_std")) {
+      c->velocity_std = Weights<3>(*x, "sensing.velocity_std");
+    }
+    if (const json* x = Find(v, "velocity_bias")) {
+      c->velocity_bias = Vector<3>(*x, "sensing.velocity_bias");
+    }
+  }
+
+  double Probability(const json& v, const std::string& path) const {
+    const double x = Number(v, path);
+    if (!(x >= 0.0 && x <= 1.0)) Fail(path, "a probability in [0, 1], got " + FormatNumber(x));
+    return x;
+  }
+
+  void ParseNetwork(const json& v, Scenario* s) const {
+    CheckKeys(v, "network", {"loss", "links"});
+    NetworkConfig& c = s->network;
+    if (const json* x = Find(v, "loss")) c.loss = Probability(*x, "network.loss");
+    if (const json* x = Find(v, "links")) {
+      List(*x, "network.links");
+      const Topology topology = BuildTopology(s->topology, s->num_vessels());
+      c.links.clear();
+      for (std::size_t k = 0; k < x->size(); ++k) {
+        const std::string path = Element("network.links", k);
+        const json& e = (*x)[k];
+        CheckKeys(e, path, {"link", "loss"});
+        LinkLossConfig l;
+        const json* link = Find(e, "link");
+        if (!link) Fail(Child(path, "link"), "required");
+        l.link = Link(*link, Child(path, "link"), topology);
+        for (const LinkLossConfig& before : c.links) {
+          if (before.link == l.link) {
+            Fail(Child(path, "link"), "link " + std::to_string(l.link[0]) + "->" +
+                                          std::to_string(l.link[1]) + " is listed twice");
+          }
+        }
+        const json* loss = Find(e, "loss");
+        if (!loss) Fail(Child(path, "loss"), "required");
+        l.loss = Probability(*loss, Child(path, "loss"));
+        c.links.push_back(l);
+      }
+    }
+  }
+
   void ParseFaults(const json& v, Scenario* s) const {
     List(v, "faults");
     if (v.size() > static_cast<std::size_t>(kMaxFaults)) {
@@ -828,7 +884,9 @@ class ScenarioParser {
   }
 
   void ParseSuccess(const json& v, SuccessConfig* c) const {
-    CheckKeys(v, "success", {"tolerance", "hold", "settle_within", "recover_within", "diverged"});
+    CheckKeys(v, "success",
+              {"tolerance", "hold", "settle_within", "recover_within", "diverged",
+               "safety_distance", "fail_on_collision"});
     const int int_max = std::numeric_limits<int>::max();
     if (const json* x = Find(v, "tolerance")) c->tolerance = Positive(*x, "success.tolerance");
     if (const json* x = Find(v, "hold")) c->hold = Integer(*x, "success.hold", 1, int_max);
@@ -842,6 +900,12 @@ class ScenarioParser {
     if (!(c->diverged > c->tolerance)) {
       Fail("success.diverged", "must exceed success.tolerance = " + FormatNumber(c->tolerance) +
                                    ", got " + FormatNumber(c->diverged));
+    }
+    if (const json* x = Find(v, "safety_distance")) {
+      c->safety_distance = NonNegative(*x, "success.safety_distance");
+    }
+    if (const json* x = Find(v, "fail_on_collision")) {
+      c->fail_on_collision = Boolean(*x, "success.fail_on_collision");
     }
   }
 
@@ -975,6 +1039,7 @@ const json& PathSchema() {
     s["initial"]["velocities"] = list_of(json::array({0.0, 0.0, 0.0}));
     s["topology"]["edges"] = list_of(json::array({0, 0}));
     s["topology"]["backups"] = json{{kMapMarker, list_of(0)}};
+    s["network"]["links"] = list_of(json{{"link", json::array({0, 0})}, {"loss", 0.0}});
     s["faults"] = list_of(json{{"type", "bias"},
                                {"link", json::array({0, 0})},
                                {"agent", 0},
@@ -1510,6 +1575,15 @@ json ScenarioToJson(const Scenario& s) {
       {"current", {{"speed", d.current.speed}, {"direction", d.current.direction}}},
       {"force", {{"surge", d.force.surge}, {"sway", d.force.sway}, {"yaw", d.force.yaw}}},
       {"gust", {{"std", d.gust.std}, {"tau", d.gust.tau}}}};
+  doc["sensing"] = {{"pose_std", s.sensing.pose_std},
+                    {"pose_bias", s.sensing.pose_bias},
+                    {"velocity_std", s.sensing.velocity_std},
+                    {"velocity_bias", s.sensing.velocity_bias}};
+  json loss_links = json::array();
+  for (const LinkLossConfig& l : s.network.links) {
+    loss_links.push_back({{"link", l.link}, {"loss", l.loss}});
+  }
+  doc["network"] = {{"loss", s.network.loss}, {"links", loss_links}};
   json faults = json::array();
   for (const FaultConfig& f : s.faults) {
     json fault = {{"type", ToString(f.type)},
@@ -1533,7 +1607,9 @@ json ScenarioToJson(const Scenario& s) {
                     {"hold", s.success.hold},
                     {"settle_within", s.success.settle_within},
                     {"recover_within", s.success.recover_within},
-                    {"diverged", s.success.diverged}};
+                    {"diverged", s.success.diverged},
+                    {"safety_distance", s.success.safety_distance},
+                    {"fail_on_collision", s.success.fail_on_collision}};
   return doc;
 }
 

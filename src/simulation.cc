@@ -9,6 +9,7 @@
 #include "usvdmpc/geometry.h"
 #include "usvdmpc/network.h"
 #include "usvdmpc/plant.h"
+#include "usvdmpc/sensing.h"
 #include "usvdmpc/topology.h"
 #include "usvdmpc/vessel.h"
 
@@ -59,6 +60,7 @@ struct FleetSimulation::Impl {
   VesselModel controller_model;  // what both layers predict with (SPEC §15 `controller`)
   ControllerContext context;
   Plant plant;
+  Sensing sensing;
   Network network;
   UpperLayerSolver* upper_solver;
   LowerLayerSolver* lower_solver;
@@ -71,6 +73,9 @@ struct FleetSimulation::Impl {
   std::vector<std::array<bool, 2>> solved;
   bool clock_started = false;
   double step_cpu0 = 0.0, step_wall0 = 0.0;
+  std::vector<Eigen::Vector2d> positions;  // scratch of RecordErrors
+  // What each vessel measures of itself at the start of the step.
+  std::vector<Eigen::Vector3d> measured_pose, measured_nu;
 
   Impl(const Scenario& scenario, const TrialOptions& opts, TrialWorkspace* ws)
       : s(scenario),
@@ -82,11 +87,14 @@ struct FleetSimulation::Impl {
              scenario.controller.damping_error})),
         context(scenario, controller_model),
         plant(scenario, model, opts.seed, opts.trial_index),
+        sensing(scenario.sensing, opts.seed, opts.trial_index),
         network(scenario, opts.seed, opts.trial_index) {
     upper_solver = &ws->upper(context.upper);
     lower_solver = &ws->lower(controller_model, context.lower);
     n = s.num_vessels();
     solved.assign(n, {false, false});
+    measured_pose.resize(n);
+    measured_nu.resize(n);
     // Before step 0 (SPEC D16): every vessel has accepted every sender's
     // initial message, on active and backup links alike.
     fleet.reserve(n);
@@ -136,8 +144,8 @@ struct FleetSimulation::Impl {
   void PlanAll() {
     for (int i = 0; i < n; ++i) {
       const UpperLayerSolution& u =
-          fleet[i].Plan(t, plant.state(i).pose, plant.state(i).nu, upper_solver,
-                        options.observe_upper, Injected(i, Layer::kUpper));
+          fleet[i].Plan(t, measured_pose[i], measured_nu[i], upper_solver, options.observe_upper,
+                        Injected(i, Layer::kUpper));
       RecordSolve(u.solve_us, u.iterations, u.status, &result.upper, i, Layer::kUpper);
       result.upper.max_terminal_residual =
           std::max(result.upper.max_terminal_residual, u.terminal_residual);
@@ -169,8 +177,8 @@ struct FleetSimulation::Impl {
     for (int q = 0; q < s.lower.substeps; ++q) {
       for (int i = 0; i < n; ++i) {
         const LowerLayerSolution& l =
-            fleet[i].Control(t, q, plant.lower_velocity(i), lower_solver, options.observe_lower,
-                             Injected(i, Layer::kLower));
+            fleet[i].Control(t, q, sensing.LowerVelocity(i, t, q, plant.lower_velocity(i)),
+                             lower_solver, options.observe_lower, Injected(i, Layer::kLower));
         RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower);
       }
       for (int i = 0; i < n; ++i) {
@@ -190,9 +198,11 @@ struct FleetSimulation::Impl {
     double formation = 0.0, shape = 0.0;
     bool finite = true;
     const Eigen::Vector2d leader = plant.state(0).pose.head<2>();
+    positions.resize(n);
     for (int i = 0; i < n; ++i) {
       const VesselState& v = plant.state(i);
       const Eigen::Vector2d p = v.pose.head<2>();
+      positions[i] = p;
       // std::max would drop a NaN: every term is checked (SPEC §11).
       const double slot_error = (p - (ref + context.slot_world[i])).norm();
       finite = finite && v.pose.allFinite() && v.nu.allFinite() && std::isfinite(slot_error);
@@ -205,6 +215,7 @@ struct FleetSimulation::Impl {
     if (!finite) formation = shape = std::numeric_limits<double>::infinity();
     result.formation_error.push_back(formation);
     result.shape_error.push_back(shape);
+    result.separation.push_back(ClosestPair(positions));
     if (!finite || formation > s.success.diverged) diverged = true;
   }
 
@@ -243,12 +254,17 @@ struct FleetSimulation::Impl {
       // the error series ends here and the trial counts as diverged.
       result.formation_error.pop_back();
       result.shape_error.pop_back();
+      result.separation.pop_back();
       ++t;
       return false;
     }
+    // SPEC §6.2 steps 1-2: the controllers see the measurement, the metrics
+    // above the truth.
     for (int i = 0; i < n; ++i) {
+      measured_pose[i] = sensing.Pose(i, t, plant.state(i).pose);
+      measured_nu[i] = sensing.Velocity(i, t, plant.state(i).nu);
       fleet[i].EstimateReference(t);
-      fleet[i].Compensate(plant.state(i).pose);
+      fleet[i].Compensate(measured_pose[i]);
     }
     PlanAll();
     std::vector<std::vector<ResidualRecord>>* residuals = nullptr;
@@ -293,6 +309,7 @@ struct FleetSimulation::Impl {
     outcome.formation_error = &result.formation_error;
     outcome.declarations = &declarations;
     outcome.diverged = diverged;
+    outcome.separation = &result.separation;
     for (int i = 1; i < n; ++i) outcome.isolated_vessels += fleet[i].HasHealthySender() ? 0 : 1;
     if (result.steps_run > 0) {
       for (int i = 0; i < n; ++i) outcome.vessels_on_fallback += solved[i][0] && solved[i][1] ? 0 : 1;

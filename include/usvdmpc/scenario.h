@@ -129,6 +129,33 @@ struct DisturbanceConfig {
   GustConfig gust;
 };
 
+// What each vessel measures of its own state (SPEC §6.2 step 2): the truth
+// plus a constant bias plus independent zero-mean Gaussian noise, per
+// component, drawn afresh at every measurement. The metrics use the truth.
+struct SensingConfig {
+  std::array<double, 3> pose_std{0, 0, 0};   // x, y (L), psi (rad): world frame
+  std::array<double, 3> pose_bias{0, 0, 0};
+  std::array<double, 3> velocity_std{0, 0, 0};  // u, v (L/s), r (rad/s): body frame
+  std::array<double, 3> velocity_bias{0, 0, 0};
+  bool exact_pose() const;
+  bool exact_velocity() const;
+};
+
+// Message loss apart from faults (SPEC §6.2 step 6): every message sent on
+// a link is lost with that link's probability, independently of every other
+// (Bernoulli). A lost message never reaches its receiver, so it is never
+// verified; the receiver counts it missing, as it does a dropped one.
+struct LinkLossConfig {
+  std::array<int, 2> link{0, 0};  // [sender, receiver], 1-based
+  double loss = 0.0;              // probability in [0, 1]
+};
+struct NetworkConfig {
+  double loss = 0.0;                  // every link's, unless listed in `links`
+  std::vector<LinkLossConfig> links;  // per-link probabilities, each link once
+  // The probability for sender -> receiver (1-based).
+  double LossOn(int sender, int receiver) const;
+};
+
 struct FaultConfig {
   FaultType type = FaultType::kBias;
   std::array<int, 2> link{0, 0};  // [sender, receiver] for link faults
@@ -155,6 +182,11 @@ struct SuccessConfig {
   int settle_within = 20;
   int recover_within = 10;
   double diverged = 100.0;
+  // A step is below the safety distance when two vessels are closer than
+  // this (L); 0: never. With fail_on_collision a trial with such a step is
+  // not a success.
+  double safety_distance = 0.0;
+  bool fail_on_collision = false;
 };
 
 struct Scenario {
@@ -181,6 +213,8 @@ struct Scenario {
   TopologyConfig topology;
   PvConfig pv;
   DisturbanceConfig disturbance;
+  SensingConfig sensing;
+  NetworkConfig network;
   std::vector<FaultConfig> faults;
   ControllerConfig controller;
   SuccessConfig success;
