@@ -1,15 +1,18 @@
 // Whole-loop benchmarks on the paper fault scenario (kinematic plant, no
-// per-step trace, as in a sweep): one fleet step, one 50-step trial, and the
-// trial throughput of an OpenMP loop with one workspace per thread.
+// per-step trace, as in a sweep): one fleet step, one 50-step trial (also per
+// horizon), and the trial throughput of an OpenMP loop with one workspace per
+// thread.
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <memory>
 #include <vector>
 
 #include "bench_support.h"
+#include "support/bench_instances.h"
 #include "usvdmpc/clock.h"
 #include "usvdmpc/scenario_io.h"
 #include "usvdmpc/simulation.h"
@@ -68,6 +71,32 @@ void BM_Trial(benchmark::State& state) {
   }
 }
 
+// One 50-step trial at N_p = range(0), both layers on that horizon, with
+// N_c = 4 (range(1) = 0; N_c = N_p for N_p < 4) or N_c = N_p - 1 (range(1) =
+// 1, the instances of the solve benchmarks). The time to read is cpu_time
+// (the thread's CPU clock over the iterations: other jobs on this shared
+// machine do not inflate it); cpu_us_per_step is the same per step.
+void BM_TrialHorizon(benchmark::State& state) {
+  const int np = static_cast<int>(state.range(0));
+  Scenario s = PaperScenario();
+  s.horizon.np = np;
+  s.horizon.nc = state.range(1) == 0 ? std::min(4, np) : BenchControlHorizon(np);
+  s.lower.np.reset();
+  s.lower.nc.reset();
+  TrialWorkspace workspace;
+  RunTrial(s, SweepTrialOptions(0), &workspace);
+  uint64_t k = 0;
+  double cpu_us = 0.0;
+  int64_t steps = 0;
+  for (auto _ : state) {
+    TrialResult r = RunTrial(s, SweepTrialOptions(k++), &workspace);
+    cpu_us += r.timing.cpu_us_total;
+    steps += r.steps_run;
+  }
+  state.counters["nc"] = s.horizon.nc;
+  state.counters["cpu_us_per_step"] = steps > 0 ? cpu_us / static_cast<double>(steps) : 0.0;
+}
+
 // trials_per_second = trials / wall time of the parallel loops, measured
 // here: the library's rate counters divide by the main thread's CPU time.
 void BM_SweepThroughput(benchmark::State& state) {
@@ -109,6 +138,7 @@ void BM_StepTimingReads(benchmark::State& state) {
 BENCHMARK(BM_StepTimingReads)->Unit(benchmark::kNanosecond);
 BENCHMARK(BM_FleetStep)->Arg(6)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Trial)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TrialHorizon)->ArgsProduct({{3, 5, 10, 20}, {0, 1}})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_SweepThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
 }  // namespace

@@ -5,18 +5,22 @@
 // instances (closed-loop order, closed-loop warm starts), so that every
 // instance weighs the same however few iterations a slow benchmark runs; the
 // reported time is per pass. Counters, per solve: mean_us, p50_us / p95_us /
-// p99_us (steady_clock around each Solve), iterations_mean, allocs_per_solve
-// (heap allocations), instances, and for the reference solvers
-// us_per_iteration (solve time / iterations); items_per_second = solves/s.
+// p99_us (steady_clock around each Solve), the same with the time the thread
+// was preempted taken out (run_*_us, below), iterations_mean,
+// allocs_per_solve (heap allocations), instances, and for the reference
+// solvers us_per_iteration (solve time / iterations); items_per_second =
+// solves/s.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <vector>
 
 #include "bench_support.h"
-#include "usvdmpc/metrics.h"
+#include "usvdmpc/clock.h"
 #include "usvdmpc/lower_layer.h"
+#include "usvdmpc/metrics.h"
 #include "usvdmpc/reference_solver.h"
 #include "usvdmpc/upper_layer.h"
 
@@ -33,24 +37,38 @@ void RunSolves(benchmark::State& state,
   // solver has built its problems and sized its buffers.
   for (const Problem& p : instances) solver->Solve(p, &solution);
 
-  std::vector<double> solve_us;
+  std::vector<double> solve_us, run_us;
   int64_t iterations = 0;
   uint64_t allocations = 0;
+  int64_t preempted = 0;
   for (auto _ : state) {
     for (const Problem& p : instances) {
       const uint64_t a0 = ThreadAllocationCount();
+      // The thread's CPU clock is read outside the wall-clock window: it is
+      // a system call (about 1.3-2.7 us here) and would inflate the solve.
+      // Its window encloses the wall one, so cpu < wall means the thread
+      // lost the CPU during the solve (another job ran): that solve's run
+      // time is its CPU time (plus the clock's own cost, ~1 us), otherwise
+      // its wall time. On this shared 2-core VM that keeps the other jobs
+      // out of the tails (bench/README.md).
+      const double c0 = ThreadCpuMicroseconds();
       const auto t0 = std::chrono::steady_clock::now();
       solver->Solve(p, &solution);
       const auto t1 = std::chrono::steady_clock::now();
+      const double c1 = ThreadCpuMicroseconds();
       allocations += ThreadAllocationCount() - a0;
-      solve_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      const double wall = std::chrono::duration<double, std::micro>(t1 - t0).count();
+      solve_us.push_back(wall);
+      if (c1 - c0 < wall) ++preempted;
+      run_us.push_back(std::min(wall, c1 - c0));
       iterations += solution.iterations;
       benchmark::DoNotOptimize(solution.cost);
     }
   }
   const double n = static_cast<double>(solve_us.size());
-  double total_us = 0.0;
+  double total_us = 0.0, total_run_us = 0.0;
   for (double us : solve_us) total_us += us;
+  for (double us : run_us) total_run_us += us;
   state.SetItemsProcessed(static_cast<int64_t>(solve_us.size()));
   state.counters["mean_us"] = total_us / n;
   // The percentile definition of the run and sweep outputs (metrics.h).
@@ -58,6 +76,12 @@ void RunSolves(benchmark::State& state,
   state.counters["p50_us"] = times.p50;
   state.counters["p95_us"] = times.p95;
   state.counters["p99_us"] = times.p99;
+  const SampleSummary run = Summarize(run_us);
+  state.counters["run_mean_us"] = total_run_us / n;
+  state.counters["run_p50_us"] = run.p50;
+  state.counters["run_p95_us"] = run.p95;
+  state.counters["run_p99_us"] = run.p99;
+  state.counters["preempted_fraction"] = static_cast<double>(preempted) / n;
   state.counters["iterations_mean"] = static_cast<double>(iterations) / n;
   state.counters["allocs_per_solve"] = static_cast<double>(allocations) / n;
   state.counters["instances"] = static_cast<double>(instances.size());
