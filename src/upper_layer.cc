@@ -10,7 +10,6 @@
 namespace usvdmpc {
 
 using internal::ScalarPart;
-using internal::WrappedDifference;
 
 int UpperResidualCount(int np, int nc, bool use_assumed, int num_neighbours, bool rate_term) {
   return 3 * np * (2 + (use_assumed ? 1 : 0) + num_neighbours) + 3 + (rate_term ? 3 * nc : 0);
@@ -22,14 +21,62 @@ namespace {
 struct UpperData {
   const UpperLayerOptions* options = nullptr;
   const UpperLayerProblem* problem = nullptr;
-  Eigen::Vector3d sqrt_Q, sqrt_R, sqrt_F, sqrt_G, sqrt_terminal, sqrt_rate;
+  Eigen::Vector3d sqrt_terminal, sqrt_rate;
+  // Per step k = 1..Np: the sum W(k) of the state weights of every term at
+  // z(k) (Q, F if the F term, G per neighbour, W_T at Np) and sqrt(W(k)).
+  std::vector<Eigen::Vector3d> weight_sum, sqrt_weight_sum;
+  // Per decision input j: sqrt(n_j R), n_j the number of prediction steps
+  // k = 0..Np-1 that move blocking maps to u(j).
+  std::vector<Eigen::Vector3d> sqrt_input_weight;
+
+  // W(k) for the problem's structure (F term, number of neighbours).
+  void Weigh(const UpperLayerProblem& p) {
+    const UpperLayerOptions& o = *options;
+    for (int k = 1; k <= o.np; ++k) {
+      Eigen::Vector3d w = o.Q;
+      if (p.use_assumed) w += o.F;
+      w += static_cast<double>(p.neighbours.size()) * o.G;
+      if (k == o.np) w += o.terminal;
+      weight_sum[k] = w;
+      sqrt_weight_sum[k] = w.cwiseSqrt();
+    }
+  }
 };
 
-// Residuals of SPEC §7 for N_c = NC decision inputs, in this order: for each
-// k = 0..Np-1 the input term sqrt(R)(u(k) - V_des), then at k+1 the tracking
-// term sqrt(Q)(z - z_des), the assumed-state term sqrt(F)(z - z_a) and one
-// formation term sqrt(G)(z - z_j - (o_i - o_j)) per neighbour; last the
-// terminal term sqrt(W_T)(z(Np) - z_des(Np)). 3 residuals per term.
+// Number of residuals of the merged Ceres problem (below).
+int MergedResidualCount(int np, int nc, bool rate_term) {
+  return 3 * np + 3 * nc + 1 + (rate_term ? 3 * nc : 0);
+}
+
+// One weighted residual per component for every term at the same state.
+// The terms at z(k) (tracking, assumed state, each neighbour, the terminal
+// one at Np) are squares of the same z(k) against different targets a_t,
+// with weights w_t, so with d_t = z - a_t (heading wrapped), W = sum w_t and
+// d_bar = sum w_t d_t / W:
+//   sum_t w_t d_t^2 = W d_bar^2 + sum_t w_t (d_t - d_bar)^2,
+// where the second sum does not depend on z (the d_t differ by constants;
+// the heading's wrap shifts are piecewise constant). One residual
+// sqrt(W) d_bar per component gives the same gradient and the same
+// Gauss-Newton matrix as the 3 + nn terms, and the constant, collected in
+// one last residual with a zero Jacobian row, keeps the cost (and so Ceres'
+// relative function-tolerance test) as it was.
+struct MergedTerms {
+  double weighted = 0.0;  // sum w_t d_t
+  double weighted_square = 0.0;  // sum w_t d_t^2
+  void Add(double w, double d) {
+    weighted += w * d;
+    weighted_square += w * d * d;
+  }
+};
+
+// Wraps a heading difference to (-pi, pi]; the common case needs no fmod.
+inline double WrapDifference(double d) { return d > kPi || d <= -kPi ? WrapAngle(d) : d; }
+
+// Residuals of SPEC §7 for N_c = NC decision inputs, merged: for each
+// k = 1..Np the three state residuals sqrt(W(k)) d_bar(k) (above), then for
+// each j = 0..Nc-1 the input term sqrt(n_j R)(u(j) - V_des) (n_j equal
+// terms of move blocking in one), the rate terms sqrt(W_D)(u(j) - u(j-1))
+// and last sqrt(sum of the constants).
 template <int NC>
 struct UpperResidual {
   const UpperData* data;
@@ -42,9 +89,9 @@ struct UpperResidual {
     T x(p.z0.x()), y(p.z0.y()), psi(p.z0.z());
     const double c0 = std::cos(p.z0.z()), s0 = std::sin(p.z0.z());
     T* r = residual;
+    double constant = 0.0;
     for (int k = 0; k < o.np; ++k) {
       const T* uk = u + 3 * std::min(k, NC - 1);
-      for (int a = 0; a < 3; ++a) *r++ = data->sqrt_R[a] * (uk[a] - p.v_des[a]);
       if (o.frozen_heading) {
         KinematicStep(c0, s0, uk[0], uk[1], uk[2], T_s, p.d_hat, &x, &y, &psi);
       } else {
@@ -54,27 +101,44 @@ struct UpperResidual {
         KinematicStep(c, s, uk[0], uk[1], uk[2], T_s, p.d_hat, &x, &y, &psi);
       }
       const int kk = k + 1;
+      const double zx = ScalarPart(x), zy = ScalarPart(y), zpsi = ScalarPart(psi);
+      MergedTerms terms[3];
+      const auto add = [&](const Eigen::Vector3d& w, double tx, double ty, double tpsi) {
+        terms[0].Add(w.x(), zx - tx);
+        terms[1].Add(w.y(), zy - ty);
+        terms[2].Add(w.z(), WrapDifference(zpsi - tpsi));
+      };
       const Eigen::Vector3d& zd = p.z_des[kk];
-      *r++ = data->sqrt_Q[0] * (x - zd.x());
-      *r++ = data->sqrt_Q[1] * (y - zd.y());
-      *r++ = data->sqrt_Q[2] * WrappedDifference(psi - zd.z());
+      add(o.Q, zd.x(), zd.y(), zd.z());
       if (p.use_assumed) {
         const Eigen::Vector3d& za = p.z_assumed[kk];
-        *r++ = data->sqrt_F[0] * (x - za.x());
-        *r++ = data->sqrt_F[1] * (y - za.y());
-        *r++ = data->sqrt_F[2] * WrappedDifference(psi - za.z());
+        add(o.F, za.x(), za.y(), za.z());
       }
       for (const UpperNeighbour& nb : p.neighbours) {
         const Eigen::Vector3d& zj = nb.trajectory[kk];
-        *r++ = data->sqrt_G[0] * (x - zj.x() - nb.offset_difference.x());
-        *r++ = data->sqrt_G[1] * (y - zj.y() - nb.offset_difference.y());
-        *r++ = data->sqrt_G[2] * WrappedDifference(psi - zj.z());
+        add(o.G, zj.x() + nb.offset_difference.x(), zj.y() + nb.offset_difference.y(), zj.z());
+      }
+      if (kk == o.np) add(o.terminal, zd.x(), zd.y(), zd.z());
+      const T* state[3] = {&x, &y, &psi};
+      const double scalar[3] = {zx, zy, zpsi};
+      for (int a = 0; a < 3; ++a) {
+        const double w = data->weight_sum[kk][a];
+        if (w == 0.0) {
+          *r++ = T(0.0);
+          continue;
+        }
+        const double d_bar = terms[a].weighted / w;
+        // sqrt(W) (z - z_bar) with z_bar = z - d_bar: the value sqrt(W)
+        // d_bar, the derivative sqrt(W) dz.
+        *r++ = data->sqrt_weight_sum[kk][a] * (*state[a] - (scalar[a] - d_bar));
+        constant += std::max(0.0, terms[a].weighted_square - terms[a].weighted * d_bar);
       }
     }
-    const Eigen::Vector3d& zt = p.z_des[o.np];
-    *r++ = data->sqrt_terminal[0] * (x - zt.x());
-    *r++ = data->sqrt_terminal[1] * (y - zt.y());
-    *r++ = data->sqrt_terminal[2] * WrappedDifference(psi - zt.z());
+    for (int j = 0; j < NC; ++j) {
+      for (int a = 0; a < 3; ++a) {
+        *r++ = data->sqrt_input_weight[j][a] * (u[3 * j + a] - p.v_des[a]);
+      }
+    }
     if (o.has_rate_term()) {
       // sqrt(W_D)(u(j) - u(j-1)), u(-1) the measured velocity.
       for (int a = 0; a < 3; ++a) *r++ = data->sqrt_rate[a] * (u[a] - p.u_prev[a]);
@@ -82,6 +146,7 @@ struct UpperResidual {
         for (int a = 0; a < 3; ++a) *r++ = data->sqrt_rate[a] * (u[3 * j + a] - u[3 * (j - 1) + a]);
       }
     }
+    *r++ = T(std::sqrt(constant));
     for (T* q = residual; q != r; ++q) {
       if (!std::isfinite(ScalarPart(*q))) return false;
     }
@@ -139,57 +204,45 @@ double UpperCost(const UpperLayerOptions& o,
   return cost;
 }
 
-// One Ceres problem per structure (F term on/off, number of neighbours):
-// a fleet step alternates between the leader (no neighbours) and followers
-// (one or two), and rebuilding a problem costs more than solving it.
-struct UpperStructure {
-  bool use_assumed = false;
-  int num_neighbours = 0;
-  std::unique_ptr<internal::BoxedProblem> problem;
-};
-
 struct UpperLayerSolver::Impl {
   UpperData data;
-  std::vector<UpperStructure> structures;
+  // One Ceres problem for every structure: with the terms at each state
+  // merged, the residual count no longer depends on the F term or the
+  // number of neighbours.
+  std::unique_ptr<internal::BoxedProblem> problem;
   ceres::Solver::Options solver_options;
   internal::BoxedProblem::Result result;
-
-  UpperStructure& Get(const UpperLayerOptions& o, bool assumed, int neighbours) {
-    for (UpperStructure& st : structures) {
-      if (st.use_assumed == assumed && st.num_neighbours == neighbours) return st;
-    }
-    UpperStructure& st = structures.emplace_back();
-    st.use_assumed = assumed;
-    st.num_neighbours = neighbours;
-    const int residuals = UpperResidualCount(o.np, o.nc, assumed, neighbours, o.has_rate_term());
-    ceres::CostFunction* cost = internal::DispatchControlHorizon(o.nc, [&]<int NC>() {
-      return static_cast<ceres::CostFunction*>(
-          new ceres::AutoDiffCostFunction<UpperResidual<NC>, ceres::DYNAMIC, 3 * NC>(
-              new UpperResidual<NC>{&data}, residuals));
-    });
-    std::vector<double> lo, hi;
-    for (int k = 0; k < o.nc; ++k) {
-      for (int a = 0; a < 3; ++a) {
-        lo.push_back(o.input_min[a]);
-        hi.push_back(o.input_max[a]);
-      }
-    }
-    st.problem = std::make_unique<internal::BoxedProblem>(cost, lo, hi);
-    return st;
-  }
 };
 
 UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
     : options_(options), impl_(std::make_unique<Impl>()) {
-  impl_->data.options = &options_;
-  impl_->data.sqrt_Q = options_.Q.cwiseSqrt();
-  impl_->data.sqrt_R = options_.R.cwiseSqrt();
-  impl_->data.sqrt_F = options_.F.cwiseSqrt();
-  impl_->data.sqrt_G = options_.G.cwiseSqrt();
-  impl_->data.sqrt_terminal = options_.terminal.cwiseSqrt();
-  impl_->data.sqrt_rate = options_.rate.cwiseSqrt();
-  impl_->solver_options =
-      internal::LayerSolverOptions(options_.function_tolerance, options_.max_iterations);
+  Impl& im = *impl_;
+  const UpperLayerOptions& o = options_;
+  im.data.options = &options_;
+  im.data.sqrt_terminal = o.terminal.cwiseSqrt();
+  im.data.sqrt_rate = o.rate.cwiseSqrt();
+  im.data.weight_sum.assign(o.np + 1, Eigen::Vector3d::Zero());
+  im.data.sqrt_weight_sum.assign(o.np + 1, Eigen::Vector3d::Zero());
+  std::vector<int> count(o.nc, 0);
+  for (int k = 0; k < o.np; ++k) ++count[std::min(k, o.nc - 1)];
+  for (int j = 0; j < o.nc; ++j) {
+    im.data.sqrt_input_weight.push_back((static_cast<double>(count[j]) * o.R).cwiseSqrt());
+  }
+  im.solver_options = internal::LayerSolverOptions(o.function_tolerance, o.max_iterations);
+  const int residuals = MergedResidualCount(o.np, o.nc, o.has_rate_term());
+  ceres::CostFunction* cost = internal::DispatchControlHorizon(o.nc, [&]<int NC>() {
+    return static_cast<ceres::CostFunction*>(
+        new ceres::AutoDiffCostFunction<UpperResidual<NC>, ceres::DYNAMIC, 3 * NC>(
+            new UpperResidual<NC>{&im.data}, residuals));
+  });
+  std::vector<double> lo, hi;
+  for (int k = 0; k < o.nc; ++k) {
+    for (int a = 0; a < 3; ++a) {
+      lo.push_back(o.input_min[a]);
+      hi.push_back(o.input_max[a]);
+    }
+  }
+  im.problem = std::make_unique<internal::BoxedProblem>(cost, lo, hi);
 }
 
 UpperLayerSolver::~UpperLayerSolver() = default;
@@ -198,20 +251,17 @@ void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
                              UpperLayerSolution* solution,
                              InjectedFault inject) {
   Impl& im = *impl_;
-  // Building a structure's problem is a one-off set-up of the workspace, like
-  // the constructor, and stays outside solve_us.
-  UpperStructure& st =
-      im.Get(options_, problem.use_assumed, static_cast<int>(problem.neighbours.size()));
   const auto t0 = std::chrono::steady_clock::now();
   im.data.problem = &problem;
+  im.data.Weigh(problem);
   const int nc = options_.nc;
-  double* x = st.problem->x();
+  double* x = im.problem->x();
   // BoxedProblem clamps the warm start into the box (Ceres rejects an
   // infeasible initial point).
   for (int k = 0; k < nc; ++k) {
     for (int a = 0; a < 3; ++a) x[3 * k + a] = problem.warm_start[k][a];
   }
-  st.problem->Solve(im.solver_options, &im.result);
+  im.problem->Solve(im.solver_options, &im.result);
 
   solution->status = internal::StatusOf(im.result.termination);
   if (inject == InjectedFault::kFailure) solution->status = SolveStatus::kFailure;

@@ -6,13 +6,18 @@
 //   z(k+1) = z(k) + T R(psi(k)) u(k) + (d_hat, 0)          (nonlinear)
 //   z(k+1) = z(k) + T R(psi(0)) u(k) + (d_hat, 0)          (frozen heading)
 //
-// Cost, as squared residuals:
-//   sum_{k=1..Np} |z(k) - z_des(k)|^2_Q                        3 Np residuals
-//               + |z(k) - z_a(k)|^2_F          (if F term)     3 Np
-//               + sum_j |z(k) - z_j(k) - (o_i - o_j)|^2_G      3 Np per neighbour
-//   + sum_{k=0..Np-1} |u(k) - V_des|^2_R                       3 Np
-//   + |z(Np) - z_des(Np)|^2_{W_T}                              3
-//   + sum_{j=0..Nc-1} |u(j) - u(j-1)|^2_{W_D}   (if W_D != 0)  3 Nc
+// Cost (SPEC §7), term by term:
+//   sum_{k=1..Np} |z(k) - z_des(k)|^2_Q
+//               + |z(k) - z_a(k)|^2_F          (if F term)
+//               + sum_j |z(k) - z_j(k) - (o_i - o_j)|^2_G
+//   + sum_{k=0..Np-1} |u(k) - V_des|^2_R
+//   + |z(Np) - z_des(Np)|^2_{W_T}
+//   + sum_{j=0..Nc-1} |u(j) - u(j-1)|^2_{W_D}   (if W_D != 0)
+// The Ceres problem carries it in 3 Np + 3 Nc + 1 (+ 3 Nc) residuals: the
+// terms at each z(k) merged into one weighted residual per component, the
+// move-blocked input terms into one per decision input, and their constant
+// remainder in the last (src/upper_layer.cc); UpperResidualCount counts the
+// terms one by one, as the reference solver lays them out.
 // with u(-1) = the vessel's measured body velocity: the rates a hull's
 // lower layer can deliver (not in the paper; zero by default).
 // Heading differences are wrapped to (-pi, pi].
@@ -96,7 +101,8 @@ double UpperCost(const UpperLayerOptions& options,
                  const UpperLayerProblem& problem,
                  const std::vector<Eigen::Vector3d>& inputs);
 
-// Number of residuals of problem F_i for a given structure.
+// Number of term-by-term residuals of problem F_i for a given structure
+// (the layout of UpperReferenceResiduals).
 int UpperResidualCount(int np, int nc, bool use_assumed, int num_neighbours, bool rate_term);
 
 // A per-thread workspace holding the Ceres problem, its buffers and options.
