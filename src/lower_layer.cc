@@ -11,7 +11,7 @@ namespace usvdmpc {
 
 using internal::ScalarPart;
 
-int LowerResidualCount(int np) { return 5 * np; }
+int LowerResidualCount(int np, int nc) { return 3 * np + 2 * nc; }
 
 namespace {
 
@@ -177,13 +177,17 @@ struct LowerData {
   const FlatDynamics* dynamics = nullptr;
   Eigen::Vector3d sqrt_Q;
   Eigen::Vector2d sqrt_R;
+  // Per decision input j: sqrt(n_j R_d), n_j the number of prediction steps
+  // that move blocking maps to tau(j) (their equal input terms in one).
+  std::vector<Eigen::Vector2d> sqrt_input_weight;
   Eigen::Vector3d c;  // M^-1 tau_d of the current problem
   double substep_s = 0.0;
 };
 
-// Residuals of SPEC §10 for N_c = NC inputs: for each k = 0..Np-1 the input
-// term sqrt(R_d)(tau(k) - tau_eq) (2), then the tracking term
-// sqrt(Q_d)(nu(k+1) - nu_ref(k+1)) (3) after one RK4 step of the dynamics.
+// Residuals of SPEC §10 for N_c = NC inputs: for each k = 1..Np the
+// tracking term sqrt(Q_d)(nu(k) - nu_ref(k)) (3) after one lower period of
+// RK4 steps, then for each j = 0..Nc-1 the input term sqrt(n_j R_d)(tau(j) -
+// tau_eq) (2): the n_j equal terms move blocking gives tau(j), in one.
 template <int NC>
 struct LowerResidual {
   const LowerData* data;
@@ -196,15 +200,19 @@ struct LowerResidual {
     T* r = residual;
     for (int k = 0; k < o.np; ++k) {
       const T* tk = tau + 2 * std::min(k, NC - 1);
-      for (int a = 0; a < 2; ++a) *r++ = data->sqrt_R[a] * (tk[a] - p.tau_eq[a]);
       for (int q = 0; q < o.prediction_substeps; ++q) {
         data->dynamics->Rk4Step(tk, data->c, data->substep_s, nu);
       }
       for (int a = 0; a < 3; ++a) *r++ = data->sqrt_Q[a] * (nu[a] - p.nu_ref[k + 1][a]);
     }
+    for (int j = 0; j < NC; ++j) {
+      for (int a = 0; a < 2; ++a) {
+        *r++ = data->sqrt_input_weight[j][a] * (tau[2 * j + a] - p.tau_eq[a]);
+      }
+    }
     // A diverging prediction is reported as a failed evaluation: Ceres then
     // shrinks its step instead of logging non-finite residuals.
-    for (int i = 0; i < LowerResidualCount(o.np); ++i) {
+    for (int i = 0; i < LowerResidualCount(o.np, NC); ++i) {
       if (!std::isfinite(ScalarPart(residual[i]))) return false;
     }
     return true;
@@ -264,10 +272,15 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
   im.data.sqrt_Q = options_.Q.cwiseSqrt();
   im.data.sqrt_R = options_.R.cwiseSqrt();
   im.data.substep_s = options_.dt_s / options_.prediction_substeps;
+  std::vector<int> count(options_.nc, 0);
+  for (int k = 0; k < options_.np; ++k) ++count[std::min(k, options_.nc - 1)];
+  for (int j = 0; j < options_.nc; ++j) {
+    im.data.sqrt_input_weight.push_back((static_cast<double>(count[j]) * options_.R).cwiseSqrt());
+  }
   im.solver_options =
       internal::LayerSolverOptions(options_.function_tolerance, options_.max_iterations);
   // The structure never changes: one problem for the life of the workspace.
-  const int residuals = LowerResidualCount(options_.np);
+  const int residuals = LowerResidualCount(options_.np, options_.nc);
   ceres::CostFunction* cost = internal::DispatchControlHorizon(options_.nc, [&]<int NC>() {
     return static_cast<ceres::CostFunction*>(
         new ceres::AutoDiffCostFunction<LowerResidual<NC>, ceres::DYNAMIC, 2 * NC>(

@@ -9,7 +9,8 @@
 //
 // Cost, as squared residuals:
 //   sum_{k=1..Np} |nu(k) - nu_ref(k)|^2_Qd       3 Np residuals
-//   + sum_{k=0..Np-1} |tau(k) - tau_eq|^2_Rd     2 Np residuals
+//   + sum_{k=0..Np-1} |tau(k) - tau_eq|^2_Rd     2 Nc residuals (the n_j
+//     equal terms of each move-blocked input tau(j) as one, weight n_j Rd)
 #pragma once
 
 #include <memory>
@@ -68,7 +69,8 @@ double LowerCost(const VesselModel& model,
                  const LowerLayerProblem& problem,
                  const std::vector<Eigen::Vector2d>& inputs);
 
-int LowerResidualCount(int np);
+// Residuals of the Ceres problem P_i.
+int LowerResidualCount(int np, int nc);
 
 class LowerLayerSolver {
  public:
