@@ -99,6 +99,8 @@ if(USVDMPC_BUILD_TESTS)
   file(GLOB USVDMPC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.cc)
   add_executable(usvdmpc_tests ${USVDMPC_TEST_SOURCES})
   target_link_libraries(usvdmpc_tests PRIVATE usvdmpc::usvdmpc usvdmpc_testing Ceres::ceres GTest::gtest_main)
+  # Tests of internal seams (src/upper_residuals.h) include from src/.
+  target_include_directories(usvdmpc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_compile_options(usvdmpc_tests PRIVATE ${USVDMPC_WARNINGS})
   target_compile_definitions(usvdmpc_tests PRIVATE
     USVDMPC_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"

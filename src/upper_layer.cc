@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "layer_common.h"
+#include "upper_residuals.h"
 #include "usvdmpc/kinematics.h"
 
 namespace usvdmpc {
@@ -28,6 +30,21 @@ struct UpperData {
   // Per decision input j: sqrt(n_j R), n_j the number of prediction steps
   // k = 0..Np-1 that move blocking maps to u(j).
   std::vector<Eigen::Vector3d> sqrt_input_weight;
+
+  // The weights of options o (kept by pointer: it outlives the data).
+  void Prepare(const UpperLayerOptions* o) {
+    options = o;
+    sqrt_terminal = o->terminal.cwiseSqrt();
+    sqrt_rate = o->rate.cwiseSqrt();
+    weight_sum.assign(o->np + 1, Eigen::Vector3d::Zero());
+    sqrt_weight_sum.assign(o->np + 1, Eigen::Vector3d::Zero());
+    std::vector<int> count(o->nc, 0);
+    for (int k = 0; k < o->np; ++k) ++count[std::min(k, o->nc - 1)];
+    sqrt_input_weight.clear();
+    for (int j = 0; j < o->nc; ++j) {
+      sqrt_input_weight.push_back((static_cast<double>(count[j]) * o->R).cwiseSqrt());
+    }
+  }
 
   // W(k) for the problem's structure (F term, number of neighbours).
   void Weigh(const UpperLayerProblem& p) {
@@ -154,6 +171,90 @@ struct UpperResidual {
   }
 };
 
+// UpperResidual with its Jacobian by forward sensitivities instead of
+// autodiff through the rollout (bench/README.md: the jets were most of the
+// functor's time). S(k) = dz(k)/du (3 x 3 N_c), S(0) = 0 (z(0) is
+// measured); for k = 0..Np-1, j = min(k, N_c - 1), (u, v, r) = u(j), and
+// c, s = cos, sin of the rotating heading (psi(k); psi(0) when frozen):
+//   S_x(k+1)   = S_x(k) - T (s u + c v) S_psi(k) + T (c e_u(j) - s e_v(j))
+//   S_y(k+1)   = S_y(k) + T (c u - s v) S_psi(k) + T (s e_u(j) + c e_v(j))
+//   S_psi(k+1) = S_psi(k) + T e_r(j)
+// (the S_psi terms only for the nonlinear kinematics), e_a(j) the row unit
+// vector of component a of u(j). Rows: sqrt(W(k)) S(k) at z(k) (the heading
+// wrap is a constant shift); sqrt(n_j R) on u(j); the rate rows sqrt(W_D)
+// (e(j) - e(j-1)); zero for the constant. The residual values are the
+// functor's, evaluated on doubles.
+template <int NC>
+class UpperCostFunction final : public ceres::CostFunction {
+ public:
+  UpperCostFunction(const UpperData* data, int residuals) : functor_{data} {
+    set_num_residuals(residuals);
+    mutable_parameter_block_sizes()->push_back(3 * NC);
+  }
+
+  bool Evaluate(double const* const* parameters,
+                double* residuals,
+                double** jacobians) const override {
+    const double* u = parameters[0];
+    if (!functor_(u, residuals)) return false;
+    if (jacobians == nullptr || jacobians[0] == nullptr) return true;
+    constexpr int n = 3 * NC;
+    const UpperData& d = *functor_.data;
+    const UpperLayerOptions& o = *d.options;
+    const UpperLayerProblem& p = *d.problem;
+    const double T_s = o.dt_s;
+    double* row = jacobians[0];
+    std::fill(row, row + num_residuals() * n, 0.0);
+    double sx[n] = {}, sy[n] = {}, spsi[n] = {};
+    double psi = p.z0.z();
+    double c = std::cos(psi), s = std::sin(psi);
+    for (int k = 0; k < o.np; ++k) {
+      const int j = std::min(k, NC - 1);
+      const double* uk = u + 3 * j;
+      if (!o.frozen_heading) {
+        if (k > 0) {
+          c = std::cos(psi);
+          s = std::sin(psi);
+        }
+        // S_psi(k) is nonzero only in the r columns of u(0..j).
+        const double gx = -T_s * (s * uk[0] + c * uk[1]);
+        const double gy = T_s * (c * uk[0] - s * uk[1]);
+        for (int i = 2; i <= 3 * j + 2; i += 3) {
+          sx[i] += gx * spsi[i];
+          sy[i] += gy * spsi[i];
+        }
+      }
+      sx[3 * j] += T_s * c;
+      sx[3 * j + 1] -= T_s * s;
+      sy[3 * j] += T_s * s;
+      sy[3 * j + 1] += T_s * c;
+      spsi[3 * j + 2] += T_s;
+      psi += T_s * uk[2];
+      const double* sensitivity[3] = {sx, sy, spsi};
+      for (int a = 0; a < 3; ++a, row += n) {
+        const double w = d.sqrt_weight_sum[k + 1][a];
+        for (int i = 0; i <= 3 * j + 2; ++i) row[i] = w * sensitivity[a][i];
+      }
+    }
+    for (int j = 0; j < NC; ++j) {
+      for (int a = 0; a < 3; ++a, row += n) row[3 * j + a] = d.sqrt_input_weight[j][a];
+    }
+    if (o.has_rate_term()) {
+      for (int a = 0; a < 3; ++a, row += n) row[a] = d.sqrt_rate[a];
+      for (int j = 1; j < NC; ++j) {
+        for (int a = 0; a < 3; ++a, row += n) {
+          row[3 * j + a] = d.sqrt_rate[a];
+          row[3 * (j - 1) + a] = -d.sqrt_rate[a];
+        }
+      }
+    }
+    return true;  // the constant's row stays zero
+  }
+
+ private:
+  UpperResidual<NC> functor_;
+};
+
 }  // namespace
 
 void UpperRollout(const UpperLayerOptions& o,
@@ -214,26 +315,43 @@ struct UpperLayerSolver::Impl {
   internal::BoxedProblem::Result result;
 };
 
+namespace internal {
+
+bool EvaluateUpperResiduals(const UpperLayerOptions& options,
+                            const UpperLayerProblem& problem,
+                            const std::vector<double>& u,
+                            UpperJacobian method,
+                            std::vector<double>* residuals,
+                            std::vector<double>* jacobian) {
+  UpperData data;
+  data.Prepare(&options);
+  data.problem = &problem;
+  data.Weigh(problem);
+  const int count = MergedResidualCount(options.np, options.nc, options.has_rate_term());
+  std::unique_ptr<ceres::CostFunction> cost(
+      DispatchControlHorizon(options.nc, [&]<int NC>() -> ceres::CostFunction* {
+        if (method == UpperJacobian::kAnalytic) return new UpperCostFunction<NC>(&data, count);
+        return new ceres::AutoDiffCostFunction<UpperResidual<NC>, ceres::DYNAMIC, 3 * NC>(
+            new UpperResidual<NC>{&data}, count);
+      }));
+  residuals->assign(count, 0.0);
+  jacobian->assign(static_cast<size_t>(count) * u.size(), 0.0);
+  const double* parameters[] = {u.data()};
+  double* jacobians[] = {jacobian->data()};
+  return cost->Evaluate(parameters, residuals->data(), jacobians);
+}
+
+}  // namespace internal
+
 UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
     : options_(options), impl_(std::make_unique<Impl>()) {
   Impl& im = *impl_;
   const UpperLayerOptions& o = options_;
-  im.data.options = &options_;
-  im.data.sqrt_terminal = o.terminal.cwiseSqrt();
-  im.data.sqrt_rate = o.rate.cwiseSqrt();
-  im.data.weight_sum.assign(o.np + 1, Eigen::Vector3d::Zero());
-  im.data.sqrt_weight_sum.assign(o.np + 1, Eigen::Vector3d::Zero());
-  std::vector<int> count(o.nc, 0);
-  for (int k = 0; k < o.np; ++k) ++count[std::min(k, o.nc - 1)];
-  for (int j = 0; j < o.nc; ++j) {
-    im.data.sqrt_input_weight.push_back((static_cast<double>(count[j]) * o.R).cwiseSqrt());
-  }
+  im.data.Prepare(&options_);
   im.solver_options = internal::LayerSolverOptions(o.function_tolerance, o.max_iterations);
   const int residuals = MergedResidualCount(o.np, o.nc, o.has_rate_term());
   ceres::CostFunction* cost = internal::DispatchControlHorizon(o.nc, [&]<int NC>() {
-    return static_cast<ceres::CostFunction*>(
-        new ceres::AutoDiffCostFunction<UpperResidual<NC>, ceres::DYNAMIC, 3 * NC>(
-            new UpperResidual<NC>{&im.data}, residuals));
+    return static_cast<ceres::CostFunction*>(new UpperCostFunction<NC>(&im.data, residuals));
   });
   std::vector<double> lo, hi;
   for (int k = 0; k < o.nc; ++k) {
