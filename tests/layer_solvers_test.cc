@@ -78,7 +78,9 @@ TEST(LayerSolversTest, LowerReachesTheReferenceOptimumOnPaperProblems) {
         at_bound += tau.cwiseAbs().maxCoeff() == 1.0 ? 1 : 0;
       }
     }
-    if (r == &PaperFaultProblemsSteadyState()) EXPECT_GT(at_bound, 100);
+    if (r == &PaperFaultProblemsSteadyState()) {
+      EXPECT_GT(at_bound, 100);
+    }
   }
 }
 
