@@ -2,6 +2,7 @@
 // statuses (SPEC §14: 0 success, 2 bad input, 1 internal failure).
 #pragma once
 
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -24,6 +25,12 @@ std::string FlagValue(const std::vector<std::string>& args, size_t* i);
 
 // A positive integer flag value (--threads, --trials), or UsageError.
 long long PositiveFlag(const std::string& flag, const std::string& value);
+
+// A --seed value: a non-negative integer below 2^64, or UsageError.
+uint64_t SeedFlag(const std::string& value);
+
+// A --threads value: 1 ... 1024, or UsageError.
+int ThreadsFlag(const std::string& value);
 
 // True for -h and --help.
 bool IsHelp(const std::string& arg);

@@ -36,17 +36,8 @@ int Run(const std::vector<std::string>& args) {
     } else if (a == "--set") {
       sets.push_back(FlagValue(args, &i));
     } else if (a == "--seed") {
-      const std::string v = FlagValue(args, &i);
-      try {
-        size_t used = 0;
-        // stoull would take "-1" as 2^64 - 1.
-        if (v.empty() || v[0] < '0' || v[0] > '9') throw std::invalid_argument(v);
-        options.seed = std::stoull(v, &used);
-        seed_given = true;
-        if (used != v.size()) throw std::invalid_argument(v);
-      } catch (const std::exception&) {
-        throw UsageError("--seed takes a non-negative integer below 2^64, not '" + v + "'");
-      }
+      options.seed = SeedFlag(FlagValue(args, &i));
+      seed_given = true;
     } else if (a == "--quiet") {
       quiet = true;
     } else if (!a.empty() && a[0] == '-') {

@@ -44,22 +44,11 @@ int Search(const std::vector<std::string>& args) {
     } else if (a == "--out") {
       out = FlagValue(args, &i);
     } else if (a == "--threads") {
-      const long long threads = PositiveFlag(a, FlagValue(args, &i));
-      if (threads > 1024) throw UsageError("--threads is at most 1024");
-      options.threads = static_cast<int>(threads);
+      options.threads = ThreadsFlag(FlagValue(args, &i));
     } else if (a == "--set") {
       sets.push_back(FlagValue(args, &i));
     } else if (a == "--seed") {
-      const std::string v = FlagValue(args, &i);
-      try {
-        size_t used = 0;
-        // stoull would take "-1" as 2^64 - 1.
-        if (v.empty() || v[0] < '0' || v[0] > '9') throw std::invalid_argument(v);
-        seed = std::stoull(v, &used);
-        if (used != v.size()) throw std::invalid_argument(v);
-      } catch (const std::exception&) {
-        throw UsageError("--seed takes a non-negative integer below 2^64, not '" + v + "'");
-      }
+      seed = SeedFlag(FlagValue(args, &i));
     } else if (a == "--no-progress") {
       progress = false;
     } else if (!a.empty() && a[0] == '-') {

@@ -146,9 +146,7 @@ int Sweep(const std::vector<std::string>& args) {
     } else if (a == "--trials-out") {
       trials_out = FlagValue(args, &i);
     } else if (a == "--threads") {
-      const long long threads = PositiveFlag(a, FlagValue(args, &i));
-      if (threads > 1024) throw UsageError("--threads is at most 1024");
-      options.threads = static_cast<int>(threads);
+      options.threads = ThreadsFlag(FlagValue(args, &i));
     } else if (a == "--trials") {
       trials_override = PositiveFlag(a, FlagValue(args, &i));
     } else if (a == "--shard") {

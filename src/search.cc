@@ -46,21 +46,6 @@ bool IsChoice(const DrawSpec& d) {
   return d.kind == DrawKind::kChoice || d.kind == DrawKind::kEdges;
 }
 
-const char* DrawName(const DrawSpec& d) {
-  switch (d.kind) {
-    case DrawKind::kUniform:
-      return "uniform";
-    case DrawKind::kUniformInt:
-      return "uniform_int";
-    case DrawKind::kNormal:
-      return "normal";
-    case DrawKind::kChoice:
-    case DrawKind::kEdges:
-      return "choice";
-  }
-  return "?";
-}
-
 // A value the penalised objective never beats: scores are bounded by
 // tolerance - diverged below and the run's steps above.
 constexpr double kPenalty = 1e10;
@@ -977,7 +962,7 @@ void ValidateSearch(const SearchSpec& spec) {
   check(typical, "box", "the box at its midpoints");
   for (size_t i = 0; i < spec.box.size(); ++i) {
     const DrawSpec& d = spec.box[i];
-    const std::string at = BoxKey(d.path) + "." + DrawName(d);
+    const std::string at = BoxKey(d.path) + "." + DrawKindName(d.kind);
     std::vector<std::pair<json, std::string>> probes;
     if (d.kind == DrawKind::kUniform) {
       probes = {{json(d.a), Index(at, 0)}, {json(d.b), Index(at, 1)}};

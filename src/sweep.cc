@@ -63,21 +63,6 @@ json ValueAtPath(const json& doc, const std::string& path) {
   return *node;
 }
 
-std::string DrawKindName(DrawKind kind) {
-  switch (kind) {
-    case DrawKind::kUniform:
-      return "uniform";
-    case DrawKind::kUniformInt:
-      return "uniform_int";
-    case DrawKind::kNormal:
-      return "normal";
-    case DrawKind::kChoice:
-    case DrawKind::kEdges:
-      return "choice";
-  }
-  return "?";
-}
-
 // If `path` is faults[j]…, sets *j and returns true.
 bool FaultIndexOf(const std::string& path, size_t* j) {
   static const std::string kPrefix = "faults[";
@@ -529,6 +514,21 @@ uint64_t Fnv1a(const std::string& text) {
 }
 
 }  // namespace
+
+const char* DrawKindName(DrawKind kind) {
+  switch (kind) {
+    case DrawKind::kUniform:
+      return "uniform";
+    case DrawKind::kUniformInt:
+      return "uniform_int";
+    case DrawKind::kNormal:
+      return "normal";
+    case DrawKind::kChoice:
+    case DrawKind::kEdges:
+      return "choice";
+  }
+  return "?";
+}
 
 DrawSpec ParseDrawSpec(const std::string& path,
                        const std::string& location,

@@ -5,38 +5,13 @@
 
 #include <gtest/gtest.h>
 
+#include "support/metric_scenarios.h"
 #include "usvdmpc/metrics.h"
 
 namespace usvdmpc {
 namespace {
 
 constexpr int kIntMax = std::numeric_limits<int>::max();
-
-// 20 steps, tolerance 0.1, hold 3, settle_within 5, recover_within 4, and a
-// bias on 2->4 active in A = [10, 12): W = [10, 16).
-Scenario TwentyStepsWithOneFault() {
-  Scenario s;
-  s.steps = 20;
-  s.success.settle_within = 5;
-  s.success.recover_within = 4;
-  FaultConfig f;
-  f.type = FaultType::kBias;
-  f.link = {2, 4};
-  f.start = 10;
-  f.end = 12;
-  f.magnitude = 1.0;
-  s.faults.push_back(f);
-  return s;
-}
-
-// E = 0.01 everywhere but a converging start (2.0, 0.5) and `out` steps.
-std::vector<double> Series(std::initializer_list<int> out, double level = 0.5, int n = 20) {
-  std::vector<double> e(n, 0.01);
-  e[0] = 2.0;
-  e[1] = 0.5;
-  for (int t : out) e[t] = level;
-  return e;
-}
 
 TEST(MetricsTest, InBandNeedsHoldConsecutiveStepsOrTheEnd) {
   const std::vector<double> e{1.0, 0.05, 0.05, 0.2, 0.05, 0.05, 0.05, 0.3, 0.05};

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 
+#include "support/metric_scenarios.h"
 #include "usvdmpc/metrics.h"
 #include "usvdmpc/run_output.h"
 #include "usvdmpc/summary.h"
@@ -13,34 +14,9 @@
 namespace usvdmpc {
 namespace {
 
-// 20 steps, tolerance 0.1, settle_within 5, recover_within 4, and a bias on
-// 2->4 active in A = [10, 12): W = [10, 16), |W| = 6.
-Scenario OneFault() {
-  Scenario s;
-  s.steps = 20;
-  s.success.settle_within = 5;
-  s.success.recover_within = 4;
-  FaultConfig f;
-  f.type = FaultType::kBias;
-  f.link = {2, 4};
-  f.start = 10;
-  f.end = 12;
-  f.magnitude = 1.0;
-  s.faults.push_back(f);
-  return s;
-}
-
-// E = 0.01 everywhere but a converging start and the given steps at `level`.
-std::vector<double> Series(std::initializer_list<int> out, double level, int n = 20) {
-  std::vector<double> e(n, 0.01);
-  e[0] = 2.0;
-  e[1] = 0.5;
-  for (int t : out) e[t] = level;
-  return e;
-}
-
 TEST(ScoresTest, UndetectedFaultCostsItsWholeWindow) {
-  const TrialMetrics m = ComputeTrialMetrics(OneFault(), Series({11, 12}, 0.5), {}, false);
+  const TrialMetrics m =
+      ComputeTrialMetrics(TwentyStepsWithOneFault(), Series({11, 12}, 0.5), {}, false);
   EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.5);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.5);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 6.0);  // censored at |W|
@@ -49,7 +25,7 @@ TEST(ScoresTest, UndetectedFaultCostsItsWholeWindow) {
 TEST(ScoresTest, DetectionOnTheFirstMessageLeavesOnlyThePreFaultError) {
   // Declared at 10 (delay 0): the damage at 11-12 came after it.
   const TrialMetrics m =
-      ComputeTrialMetrics(OneFault(), Series({11, 12}, 0.5), {{10, 2, 4}}, false);
+      ComputeTrialMetrics(TwentyStepsWithOneFault(), Series({11, 12}, 0.5), {{10, 2, 4}}, false);
   EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.5);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.01);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 0.0);
@@ -60,7 +36,7 @@ TEST(ScoresTest, DamageUpToTheDeclarationStepCounts) {
   // E(12) = 0.5 is not counted.
   std::vector<double> e = Series({12}, 0.5);
   e[11] = 0.3;
-  const TrialMetrics m = ComputeTrialMetrics(OneFault(), e, {{11, 2, 4}}, false);
+  const TrialMetrics m = ComputeTrialMetrics(TwentyStepsWithOneFault(), e, {{11, 2, 4}}, false);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.3);
   EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.5);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 1.0);
@@ -70,14 +46,15 @@ TEST(ScoresTest, LateDetectionAndOtherLinksAreNotDetections) {
   // 2->4 declared only at 13 (after end = 12) and 1->2 at 10: neither is a
   // detection of the fault.
   const TrialMetrics m =
-      ComputeTrialMetrics(OneFault(), Series({14}, 0.7), {{13, 2, 4}, {10, 1, 2}}, false);
+      ComputeTrialMetrics(TwentyStepsWithOneFault(), Series({14}, 0.7), {{13, 2, 4}, {10, 1, 2}},
+                          false);
   EXPECT_TRUE(m.faults[0].detected_late);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.7);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 6.0);
 }
 
 TEST(ScoresTest, SeveralFaultsGiveTheWorstOfThem) {
-  Scenario s = OneFault();
+  Scenario s = TwentyStepsWithOneFault();
   FaultConfig g = s.faults[0];
   g.link = {3, 6};
   g.start = 4;  // W = [4, 10): |W| = 6 (end 6 + 4)
@@ -94,7 +71,7 @@ TEST(ScoresTest, SeveralFaultsGiveTheWorstOfThem) {
 }
 
 TEST(ScoresTest, WithoutAFaultTheyAreTheFaultFreeMargin) {
-  Scenario s = OneFault();
+  Scenario s = TwentyStepsWithOneFault();
   s.faults.clear();
   // The converging start (before settle_within = 5) does not count.
   const TrialMetrics m = ComputeTrialMetrics(s, Series({15}, 0.3), {}, false);
@@ -102,7 +79,7 @@ TEST(ScoresTest, WithoutAFaultTheyAreTheFaultFreeMargin) {
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.3);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 0.0);
   // A fault that starts after the last step run is no fault.
-  Scenario late = OneFault();
+  Scenario late = TwentyStepsWithOneFault();
   late.faults[0].start = 25;
   late.faults[0].end = 30;
   EXPECT_DOUBLE_EQ(ComputeTrialMetrics(late, Series({15}, 0.3), {}, false).scores.margin,
@@ -118,7 +95,7 @@ TEST(ScoresTest, DivergenceIsCappedAndFinite) {
   std::vector<double> e = Series({}, 0.0);
   e[11] = 500.0;
   e[12] = std::numeric_limits<double>::quiet_NaN();
-  const TrialMetrics m = ComputeTrialMetrics(OneFault(), e, {}, true);
+  const TrialMetrics m = ComputeTrialMetrics(TwentyStepsWithOneFault(), e, {}, true);
   EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 100.0);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 100.0);
 }
@@ -131,7 +108,7 @@ TEST(ScoresTest, NamesRoundTrip) {
 TEST(ScoresTest, JsonRoundTripIsExact) {
   std::vector<double> e = Series({12}, 0.5);
   e[11] = 0.1 + 1.0 / 3.0;
-  const TrialMetrics m = ComputeTrialMetrics(OneFault(), e, {{11, 2, 4}}, false);
+  const TrialMetrics m = ComputeTrialMetrics(TwentyStepsWithOneFault(), e, {{11, 2, 4}}, false);
   const nlohmann::json j = TrialMetricsJson(m);
   ASSERT_TRUE(j.contains("scores"));
   const TrialMetrics back = TrialMetricsFromJson(nlohmann::json::parse(j.dump()), "t");

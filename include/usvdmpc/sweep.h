@@ -44,6 +44,10 @@ struct GridAxis {
 
 enum class DrawKind { kUniform, kUniformInt, kNormal, kChoice, kEdges };
 
+// The draw's key in a sweep or search file: "uniform", "uniform_int",
+// "normal", "choice" (edges too: {"choice": "edges"}).
+const char* DrawKindName(DrawKind kind);
+
 // One `random` key.
 struct DrawSpec {
   std::string path;
