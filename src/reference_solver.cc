@@ -20,6 +20,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <vector>
 
@@ -200,6 +201,7 @@ BoxResult MinimizeBox(Model* model, const VectorXd& lo, const VectorXd& hi,
   // the step is below rounding and the iterate cannot be improved.
   constexpr double kMuFirst = 1e-6;
   constexpr double kMuMax = 1e12;
+  constexpr double kRoundingDecrease = 8.0 * std::numeric_limits<double>::epsilon();
 
   const int n = model->Size();
   BoxResult result;
@@ -250,6 +252,13 @@ BoxResult MinimizeBox(Model* model, const VectorXd& lo, const VectorXd& hi,
           break;
         }
       }
+    }
+    // A damped step that the line search accepts without lowering the cost
+    // beyond rounding (Armijo's slope term vanishes next to f) is no
+    // progress either: without this the iteration repeats it until the cap.
+    if (!undamped && outcome == StepOutcome::kAccepted &&
+        !(f - f_trial > kRoundingDecrease * f)) {
+      stalled = true;
     }
     if (stalled) {
       // No step lowers the cost: the iterate is optimal to working precision
