@@ -30,6 +30,8 @@ LayerTotals TotalsOf(const LayerSolveRecord& r) {
   t.iterations = r.iterations;
   t.failures = r.failures;
   t.not_converged = r.not_converged;
+  t.reference_solves = r.reference_solves;
+  t.fallbacks = r.fallbacks;
   return t;
 }
 
@@ -37,6 +39,14 @@ namespace {
 
 // JSON has no NaN or infinity (SPEC §13): they are written as null.
 json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+
+// The `reference` backend's counts, written only where it ran (outputs of
+// Ceres-only runs stay as they were).
+void AddBackendCounts(const LayerTotals& t, json* out) {
+  if (t.reference_solves == 0) return;
+  (*out)["reference_solves"] = t.reference_solves;
+  (*out)["fallbacks"] = t.fallbacks;
+}
 
 json Rate(long long x, long long n) {
   return n > 0 ? json(static_cast<double>(x) / static_cast<double>(n)) : json(nullptr);
@@ -262,6 +272,8 @@ void CellAccumulator::Add(const TrialRecord& r) {
     layer->totals.iterations += totals->iterations;
     layer->totals.failures += totals->failures;
     layer->totals.not_converged += totals->not_converged;
+    layer->totals.reference_solves += totals->reference_solves;
+    layer->totals.fallbacks += totals->fallbacks;
   }
 }
 
@@ -316,6 +328,8 @@ void CellAccumulator::Merge(const CellAccumulator& o) {
     a->totals.iterations += b->totals.iterations;
     a->totals.failures += b->totals.failures;
     a->totals.not_converged += b->totals.not_converged;
+    a->totals.reference_solves += b->totals.reference_solves;
+    a->totals.fallbacks += b->totals.fallbacks;
     a->wall_us.Merge(b->wall_us);
   }
   clocks_.step_cpu_us.Merge(o.clocks_.step_cpu_us);
@@ -334,11 +348,13 @@ CellAccumulator::Counts CellAccumulator::counts() const {
 
 json CellAccumulator::State() const {
   const auto layer = [](const Layer& l) {
-    return json{{"solves", l.totals.solves},
+    json out = {{"solves", l.totals.solves},
                 {"iterations", l.totals.iterations},
                 {"failures", l.totals.failures},
                 {"not_converged", l.totals.not_converged},
                 {"wall_us", LogState(l.wall_us)}};
+    AddBackendCounts(l.totals, &out);
+    return out;
   };
   json errors = json::array();
   for (const Error& e : errors_) {
@@ -445,6 +461,10 @@ CellAccumulator CellAccumulator::FromState(const json& state,
     layer->totals.iterations = r.Count(l, "iterations", where);
     layer->totals.failures = r.Count(l, "failures", where);
     layer->totals.not_converged = r.Count(l, "not_converged", where);
+    if (l.contains("reference_solves")) {
+      layer->totals.reference_solves = r.Count(l, "reference_solves", where);
+      layer->totals.fallbacks = r.Count(l, "fallbacks", where);
+    }
     layer->wall_us = r.Log(r.At(l, "wall_us", where), kMicrosecondScale, where + ".wall_us");
   }
   const json& timing = r.At(state, "timing", "");
@@ -492,13 +512,18 @@ json CellAccumulator::Statistics() const {
                                                      static_cast<double>(completed_))
                                             : null;
   const auto solver = [&](const Layer& l) {
-    return json{{"solves", l.totals.solves},
+    json out = {{"solves", l.totals.solves},
                 {"failures", l.totals.failures},
                 {"not_converged", l.totals.not_converged},
                 {"mean_iterations", l.totals.solves > 0
                                         ? Number(static_cast<double>(l.totals.iterations) /
                                                  static_cast<double>(l.totals.solves))
                                         : null}};
+    AddBackendCounts(l.totals, &out);
+    if (l.totals.reference_solves > 0) {
+      out["fallback_rate"] = Rate(l.totals.fallbacks, l.totals.reference_solves);
+    }
+    return out;
   };
   const double wall = clocks_.wall_us.value(), busy = clocks_.cpu_us.value();
   const json cpu = {

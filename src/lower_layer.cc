@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "layer_common.h"
+#include "usvdmpc/reference_solver.h"
 
 namespace usvdmpc {
 
@@ -262,6 +263,7 @@ struct LowerLayerSolver::Impl {
   std::unique_ptr<internal::BoxedProblem> problem;
   ceres::Solver::Options solver_options;
   internal::BoxedProblem::Result result;
+  std::unique_ptr<LowerReferenceSolver> reference;  // `reference` backend only
 };
 
 LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOptions& options)
@@ -294,6 +296,11 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
     }
   }
   im.problem = std::make_unique<internal::BoxedProblem>(cost, lo, hi);
+  if (options_.solver == SolverBackend::kReference) {
+    // Throws std::invalid_argument when the prediction takes more than one
+    // RK4 step per period (the scenario reader refuses that case first).
+    im.reference = std::make_unique<LowerReferenceSolver>(model_, options_);
+  }
 }
 
 LowerLayerSolver::~LowerLayerSolver() = default;
@@ -303,26 +310,39 @@ void LowerLayerSolver::Solve(const LowerLayerProblem& problem,
                              InjectedFault inject) {
   const auto t0 = std::chrono::steady_clock::now();
   Impl& im = *impl_;
-  im.data.problem = &problem;
-  im.data.c = model_.M_inv * problem.tau_d;
   const int nc = options_.nc;
-  double* x = im.problem->x();
-  for (int k = 0; k < nc; ++k) {
-    x[2 * k] = problem.warm_start[k][0];
-    x[2 * k + 1] = problem.warm_start[k][1];
+  solution->fallback = false;
+  bool solved = false;
+  if (im.reference) {
+    im.reference->Solve(problem, solution);
+    if (inject == InjectedFault::kReferenceNoConvergence) {
+      solution->status = SolveStatus::kNoConvergence;
+    }
+    solved = solution->status == SolveStatus::kConverged;
+    solution->fallback = !solved;
   }
-  im.problem->Solve(im.solver_options, &im.result);
-
-  solution->status = internal::StatusOf(im.result.termination);
+  if (!solved) {
+    const int reference_iterations = solution->fallback ? solution->iterations : 0;
+    im.data.problem = &problem;
+    im.data.c = model_.M_inv * problem.tau_d;
+    double* x = im.problem->x();
+    for (int k = 0; k < nc; ++k) {
+      x[2 * k] = problem.warm_start[k][0];
+      x[2 * k + 1] = problem.warm_start[k][1];
+    }
+    im.problem->Solve(im.solver_options, &im.result);
+    solution->status = internal::StatusOf(im.result.termination);
+    solution->iterations = reference_iterations + im.result.iterations;
+    solution->inputs.resize(nc);
+    for (int k = 0; k < nc; ++k) solution->inputs[k] = Eigen::Vector2d(x[2 * k], x[2 * k + 1]);
+    solution->cost = im.result.cost;
+  }
   if (inject == InjectedFault::kFailure) solution->status = SolveStatus::kFailure;
-  if (inject == InjectedFault::kNonFinite) x[0] = std::numeric_limits<double>::quiet_NaN();
-  solution->iterations = im.result.iterations;
-  solution->inputs.resize(nc);
-  bool finite = true;
-  for (int k = 0; k < nc; ++k) {
-    solution->inputs[k] = Eigen::Vector2d(x[2 * k], x[2 * k + 1]);
-    finite = finite && solution->inputs[k].allFinite();
+  if (inject == InjectedFault::kNonFinite) {
+    solution->inputs[0][0] = std::numeric_limits<double>::quiet_NaN();
   }
+  bool finite = true;
+  for (int k = 0; k < nc; ++k) finite = finite && solution->inputs[k].allFinite();
   if (!finite) solution->status = SolveStatus::kFailure;
   if (solution->status == SolveStatus::kFailure) {
     for (int k = 0; k < nc; ++k) {
@@ -332,9 +352,9 @@ void LowerLayerSolver::Solve(const LowerLayerProblem& problem,
   }
   LowerRollout(model_, options_, problem.nu0, problem.tau_d, solution->inputs,
                &solution->trajectory);
-  solution->cost = solution->status == SolveStatus::kFailure
-                       ? LowerCost(model_, options_, problem, solution->inputs)
-                       : im.result.cost;
+  if (solution->status == SolveStatus::kFailure) {
+    solution->cost = LowerCost(model_, options_, problem, solution->inputs);
+  }
   solution->solve_us = internal::MicrosecondsSince(t0);
 }
 

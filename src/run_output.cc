@@ -48,7 +48,7 @@ json EventJson(const Event& e) {
 json LayerSolveJson(const LayerSolveRecord& r) {
   const SampleSummary s = Summarize(r.solve_us);
   const double count = static_cast<double>(r.solve_us.size());
-  return {{"count", s.count},
+  json out = {{"count", s.count},
           {"mean_us", Number(s.mean)},
           {"p50_us", Number(s.p50)},
           {"p95_us", Number(s.p95)},
@@ -58,6 +58,11 @@ json LayerSolveJson(const LayerSolveRecord& r) {
                                                  : std::nan(""))},
           {"failures", r.failures},
           {"not_converged", r.not_converged}};
+  if (r.reference_solves > 0) {
+    out["reference_solves"] = r.reference_solves;
+    out["fallbacks"] = r.fallbacks;
+  }
+  return out;
 }
 
 json StepTimingJson(const StepTiming& t) {

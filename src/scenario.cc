@@ -47,6 +47,16 @@ const char* ToString(LowerReference r) {
   return "unknown";
 }
 
+const char* ToString(SolverBackend b) {
+  switch (b) {
+    case SolverBackend::kCeres:
+      return "ceres";
+    case SolverBackend::kReference:
+      return "reference";
+  }
+  return "unknown";
+}
+
 const char* ToString(InputReference r) {
   switch (r) {
     case InputReference::kSteadyState:

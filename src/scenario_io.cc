@@ -20,6 +20,7 @@
 #include <limits>
 #include <optional>
 #include <set>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -163,6 +164,7 @@ class ScenarioParser {
     if (const json* v = Find(doc, "controller")) ParseController(*v, &s.controller);
     if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
     CheckTrialWork(s);
+    CheckLowerSolver(s);
     return s;
   }
 
@@ -176,6 +178,8 @@ class ScenarioParser {
                                                                   LowerReference::kPlan};
   static constexpr std::array<InputReference, 3> kInputReferences{
       InputReference::kSteadyState, InputReference::kClipped, InputReference::kZero};
+  static constexpr std::array<SolverBackend, 2> kSolvers{SolverBackend::kCeres,
+                                                         SolverBackend::kReference};
   static constexpr std::array<ResidualComponents, 2> kResiduals{ResidualComponents::kXY,
                                                                 ResidualComponents::kY};
   static constexpr std::array<DetectorKind, 3> kDetectors{
@@ -340,7 +344,8 @@ class ScenarioParser {
 
   void ParseUpper(const json& v, UpperConfig* u) const {
     CheckKeys(v, "upper",
-              {"Q", "R", "F", "G", "terminal", "rate", "input_min", "input_max", "kinematics"});
+              {"Q", "R", "F", "G", "terminal", "rate", "input_min", "input_max", "kinematics",
+               "solver"});
     if (const json* x = Find(v, "Q")) u->Q = Weights<3>(*x, "upper.Q");
     if (const json* x = Find(v, "R")) u->R = Weights<3>(*x, "upper.R");
     if (const json* x = Find(v, "F")) u->F = Weights<3>(*x, "upper.F");
@@ -353,12 +358,13 @@ class ScenarioParser {
     if (const json* x = Find(v, "kinematics")) {
       u->kinematics = Enum(*x, "upper.kinematics", kKinematics);
     }
+    if (const json* x = Find(v, "solver")) u->solver = Enum(*x, "upper.solver", kSolvers);
   }
 
   void ParseLower(const json& v, const HorizonConfig& horizon, LowerConfig* l) const {
     CheckKeys(v, "lower",
               {"Q", "R", "input_min", "input_max", "substeps", "reference", "input_reference", "np",
-               "nc"});
+               "nc", "solver"});
     if (const json* x = Find(v, "Q")) l->Q = Weights<3>(*x, "lower.Q");
     if (const json* x = Find(v, "R")) l->R = Weights<2>(*x, "lower.R");
     if (const json* x = Find(v, "input_min")) l->input_min = Vector<2>(*x, "lower.input_min");
@@ -373,6 +379,7 @@ class ScenarioParser {
     if (const json* x = FindSet(v, "input_reference")) {
       l->input_reference = Enum(*x, "lower.input_reference", kInputReferences);
     }
+    if (const json* x = Find(v, "solver")) l->solver = Enum(*x, "lower.solver", kSolvers);
     if (const json* x = Find(v, "np"); x && !x->is_null()) {
       l->np = Capped(*x, "lower.np", 1, kMaxHorizon);
     }
@@ -912,6 +919,24 @@ class ScenarioParser {
   // The bounds on a whole trial (scenario_io.h): the plant's RK4 steps and
   // the layer solves' work, each computed in floating point so that nothing
   // overflows on the way.
+  // The reference lower solver predicts one RK4 step per lower period; a
+  // controller model that needs shorter steps (CyberShip II: 0.25 s) cannot
+  // use it at this period.
+  void CheckLowerSolver(const Scenario& s) const {
+    if (s.lower.solver != SolverBackend::kReference) return;
+    const std::string vessel = s.controller.vessel.value_or(s.vessel);
+    const double max_step = MakeVesselModel(vessel).max_prediction_step_s;
+    const double period = s.dt / s.lower.substeps;
+    if (max_step > 0.0 && period > max_step * (1.0 + 1e-9)) {
+      std::ostringstream why;
+      why << "\"reference\" predicts one RK4 step per lower period, and the period dt / "
+             "lower.substeps = " << period << " s is longer than the " << max_step
+          << " s the controller's vessel \"" << vessel << "\" allows: use \"ceres\" or "
+          << "lower.substeps >= " << static_cast<int>(std::ceil(s.dt / max_step - 1e-9));
+      Fail("lower.solver", why.str());
+    }
+  }
+
   void CheckTrialWork(const Scenario& s) const {
     const double vessel_steps = static_cast<double>(s.steps) * s.num_vessels();
     const double lower_period = s.dt / s.lower.substeps;
@@ -1534,7 +1559,8 @@ json ScenarioToJson(const Scenario& s) {
                   {"rate", s.upper.rate},
                   {"input_min", s.upper.input_min},
                   {"input_max", s.upper.input_max},
-                  {"kinematics", ToString(s.upper.kinematics)}};
+                  {"kinematics", ToString(s.upper.kinematics)},
+                  {"solver", ToString(s.upper.solver)}};
   doc["lower"] = {{"Q", s.lower.Q},
                   {"R", s.lower.R},
                   {"input_min", s.lower.input_min},
@@ -1546,7 +1572,8 @@ json ScenarioToJson(const Scenario& s) {
                    ToString(s.lower.input_reference ? *s.lower.input_reference
                                                     : MakeVesselModel(s.vessel).input_reference)},
                   {"np", s.lower_np()},
-                  {"nc", s.lower_nc()}};
+                  {"nc", s.lower_nc()},
+                  {"solver", ToString(s.lower.solver)}};
   doc["reference"] = {
       {"start", s.reference.start}, {"heading", s.reference.heading}, {"speed", s.reference.speed}};
   doc["formation"] = {{"offsets", list2(s.offsets)}};

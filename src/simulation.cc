@@ -22,14 +22,15 @@ bool SameUpperOptions(const UpperLayerOptions& a, const UpperLayerOptions& b) {
          a.frozen_heading == b.frozen_heading && a.Q == b.Q && a.R == b.R && a.F == b.F &&
          a.G == b.G && a.terminal == b.terminal && a.rate == b.rate && a.input_min == b.input_min &&
          a.input_max == b.input_max && a.function_tolerance == b.function_tolerance &&
-         a.max_iterations == b.max_iterations;
+         a.max_iterations == b.max_iterations && a.solver == b.solver;
 }
 
 bool SameLowerOptions(const LowerLayerOptions& a, const LowerLayerOptions& b) {
   return a.dt_s == b.dt_s && a.prediction_substeps == b.prediction_substeps && a.np == b.np &&
          a.nc == b.nc && a.Q == b.Q && a.R == b.R &&
          a.input_min == b.input_min && a.input_max == b.input_max &&
-         a.function_tolerance == b.function_tolerance && a.max_iterations == b.max_iterations;
+         a.function_tolerance == b.function_tolerance && a.max_iterations == b.max_iterations &&
+         a.solver == b.solver;
 }
 
 }  // namespace
@@ -124,8 +125,12 @@ struct FleetSimulation::Impl {
   }
 
   void RecordSolve(double us, int iterations, SolveStatus status, LayerSolveRecord* rec, int i,
-                   Layer layer) {
+                   Layer layer, SolverBackend backend, bool fallback) {
     rec->solve_us.push_back(us);
+    if (backend == SolverBackend::kReference) {
+      ++rec->reference_solves;
+      rec->fallbacks += fallback ? 1 : 0;
+    }
     rec->iterations += iterations;
     if (status != SolveStatus::kFailure) solved[i][layer == Layer::kUpper ? 0 : 1] = true;
     if (status == SolveStatus::kNoConvergence) ++rec->not_converged;
@@ -146,7 +151,8 @@ struct FleetSimulation::Impl {
       const UpperLayerSolution& u =
           fleet[i].Plan(t, measured_pose[i], measured_nu[i], upper_solver, options.observe_upper,
                         Injected(i, Layer::kUpper));
-      RecordSolve(u.solve_us, u.iterations, u.status, &result.upper, i, Layer::kUpper);
+      RecordSolve(u.solve_us, u.iterations, u.status, &result.upper, i, Layer::kUpper,
+                  context.upper.solver, u.fallback);
       result.upper.max_terminal_residual =
           std::max(result.upper.max_terminal_residual, u.terminal_residual);
     }
@@ -179,7 +185,8 @@ struct FleetSimulation::Impl {
         const LowerLayerSolution& l =
             fleet[i].Control(t, q, sensing.LowerVelocity(i, t, q, plant.lower_velocity(i)),
                              lower_solver, options.observe_lower, Injected(i, Layer::kLower));
-        RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower);
+        RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower,
+                    context.lower.solver, l.fallback);
       }
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector2d tau = plant.ActuatorScale(i, t) * fleet[i].thrust();

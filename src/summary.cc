@@ -273,10 +273,15 @@ ordered_json TrialRecordJson(const TrialRecord& r) {
   if (r.status == TrialStatus::kCompleted) {
     out["metrics"] = ordered_json(TrialMetricsJson(r.metrics));
     const auto layer = [](const LayerTotals& t) {
-      return ordered_json{{"solves", t.solves},
-                          {"iterations", t.iterations},
-                          {"failures", t.failures},
-                          {"not_converged", t.not_converged}};
+      ordered_json layer_json{{"solves", t.solves},
+                              {"iterations", t.iterations},
+                              {"failures", t.failures},
+                              {"not_converged", t.not_converged}};
+      if (t.reference_solves > 0) {
+        layer_json["reference_solves"] = t.reference_solves;
+        layer_json["fallbacks"] = t.fallbacks;
+      }
+      return layer_json;
     };
     out["solver"] = {{"upper", layer(r.upper)}, {"lower", layer(r.lower)}};
   } else {
@@ -300,6 +305,8 @@ TrialRecord TrialRecordFromJson(const json& line, const std::string& source) {
         totals->iterations = s.at("iterations").get<long long>();
         totals->failures = s.at("failures").get<long long>();
         totals->not_converged = s.at("not_converged").get<long long>();
+        totals->reference_solves = s.value("reference_solves", 0LL);
+        totals->fallbacks = s.value("fallbacks", 0LL);
       }
     } else if (status == "invalid" || status == "failed") {
       r.status = status == "invalid" ? TrialStatus::kInvalid : TrialStatus::kFailed;

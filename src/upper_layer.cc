@@ -8,6 +8,7 @@
 #include "layer_common.h"
 #include "upper_residuals.h"
 #include "usvdmpc/kinematics.h"
+#include "usvdmpc/reference_solver.h"
 
 namespace usvdmpc {
 
@@ -313,6 +314,7 @@ struct UpperLayerSolver::Impl {
   std::unique_ptr<internal::BoxedProblem> problem;
   ceres::Solver::Options solver_options;
   internal::BoxedProblem::Result result;
+  std::unique_ptr<UpperReferenceSolver> reference;  // `reference` backend only
 };
 
 namespace internal {
@@ -361,6 +363,9 @@ UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
     }
   }
   im.problem = std::make_unique<internal::BoxedProblem>(cost, lo, hi);
+  if (o.solver == SolverBackend::kReference) {
+    im.reference = std::make_unique<UpperReferenceSolver>(o);
+  }
 }
 
 UpperLayerSolver::~UpperLayerSolver() = default;
@@ -370,27 +375,44 @@ void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
                              InjectedFault inject) {
   Impl& im = *impl_;
   const auto t0 = std::chrono::steady_clock::now();
-  im.data.problem = &problem;
-  im.data.Weigh(problem);
   const int nc = options_.nc;
-  double* x = im.problem->x();
-  // BoxedProblem clamps the warm start into the box (Ceres rejects an
-  // infeasible initial point).
-  for (int k = 0; k < nc; ++k) {
-    for (int a = 0; a < 3; ++a) x[3 * k + a] = problem.warm_start[k][a];
+  solution->fallback = false;
+  bool solved = false;
+  if (im.reference) {
+    im.reference->Solve(problem, solution);
+    if (inject == InjectedFault::kReferenceNoConvergence) {
+      solution->status = SolveStatus::kNoConvergence;
+    }
+    solved = solution->status == SolveStatus::kConverged;
+    solution->fallback = !solved;
   }
-  im.problem->Solve(im.solver_options, &im.result);
-
-  solution->status = internal::StatusOf(im.result.termination);
+  if (!solved) {
+    // Ceres, from the warm start (a fallback solve ends where the Ceres
+    // backend would).
+    const int reference_iterations = solution->fallback ? solution->iterations : 0;
+    im.data.problem = &problem;
+    im.data.Weigh(problem);
+    double* x = im.problem->x();
+    // BoxedProblem clamps the warm start into the box (Ceres rejects an
+    // infeasible initial point).
+    for (int k = 0; k < nc; ++k) {
+      for (int a = 0; a < 3; ++a) x[3 * k + a] = problem.warm_start[k][a];
+    }
+    im.problem->Solve(im.solver_options, &im.result);
+    solution->status = internal::StatusOf(im.result.termination);
+    solution->iterations = reference_iterations + im.result.iterations;
+    solution->inputs.resize(nc);
+    for (int k = 0; k < nc; ++k) {
+      solution->inputs[k] = Eigen::Vector3d(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
+    }
+    solution->cost = im.result.cost;
+  }
   if (inject == InjectedFault::kFailure) solution->status = SolveStatus::kFailure;
-  if (inject == InjectedFault::kNonFinite) x[0] = std::numeric_limits<double>::quiet_NaN();
-  solution->iterations = im.result.iterations;
-  solution->inputs.resize(nc);
-  bool finite = true;
-  for (int k = 0; k < nc; ++k) {
-    solution->inputs[k] = Eigen::Vector3d(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
-    finite = finite && solution->inputs[k].allFinite();
+  if (inject == InjectedFault::kNonFinite) {
+    solution->inputs[0][0] = std::numeric_limits<double>::quiet_NaN();
   }
+  bool finite = true;
+  for (int k = 0; k < nc; ++k) finite = finite && solution->inputs[k].allFinite();
   if (!finite) solution->status = SolveStatus::kFailure;
   if (solution->status == SolveStatus::kFailure) {
     // Fall back on the warm start (the shifted previous plan), kept in bounds.
@@ -400,9 +422,9 @@ void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
     }
   }
   UpperRollout(options_, problem.z0, problem.d_hat, solution->inputs, &solution->trajectory);
-  solution->cost = solution->status == SolveStatus::kFailure
-                       ? UpperCost(options_, problem, solution->inputs)
-                       : im.result.cost;
+  if (solution->status == SolveStatus::kFailure) {
+    solution->cost = UpperCost(options_, problem, solution->inputs);
+  }
   Eigen::Vector3d terminal = solution->trajectory[options_.np] - problem.z_des[options_.np];
   terminal.z() = WrapAngle(terminal.z());
   solution->terminal_residual = im.data.sqrt_terminal.cwiseProduct(terminal).norm();

@@ -27,6 +27,7 @@ UpperLayerOptions UpperOptionsOf(const Scenario& s) {
   o.rate = Eigen::Vector3d(s.upper.rate.data());
   o.input_min = Eigen::Vector3d(s.upper.input_min.data());
   o.input_max = Eigen::Vector3d(s.upper.input_max.data());
+  o.solver = s.upper.solver;
   return o;
 }
 
@@ -47,6 +48,7 @@ LowerLayerOptions LowerOptionsFor(const Scenario& s, const VesselModel& model) {
   o.R = Eigen::Vector2d(s.lower.R.data());
   o.input_min = Eigen::Vector2d(s.lower.input_min.data());
   o.input_max = Eigen::Vector2d(s.lower.input_max.data());
+  o.solver = s.lower.solver;
   return o;
 }
 

@@ -83,8 +83,24 @@ EOF
 run sweep_detectors "$cli" sweep "$tmp/detectors.json" --out "$tmp/detectors_summary.json" \
   --trials-out "$tmp/detectors_trials.jsonl" --threads 2 --no-progress
 
+# Both layers on the reference backend: their records carry reference_solves and fallbacks.
+run run_reference "$cli" run "$src/experiments/paper_faults.json" --set steps=20 \
+  --set 'upper.solver="reference"' --set 'lower.solver="reference"' --out "$tmp/reference.json" --quiet
+cat > "$tmp/backends.json" << 'EOF'
+{"name": "backends", "scenario": {"name": "backends", "steps": 15}, "seed": 4, "trials": 2,
+ "grid": {"upper.solver": ["ceres", "reference"], "lower.solver": ["ceres", "reference"]}}
+EOF
+run sweep_backends "$cli" sweep "$tmp/backends.json" --out "$tmp/backends_summary.json" \
+  --trials-out "$tmp/backends_trials.jsonl" --threads 2 --no-progress
+if grep -q '"fallbacks"' "$tmp/reference.json" 2> /dev/null && ! grep -q '"fallbacks"' "$tmp/paper.json"; then
+  pass
+else
+  fail "fallbacks written only for a layer on the reference backend"
+fi
+
 docs=("$tmp/paper.json" "$tmp/faults_no_pv.json" "$tmp/dynamic.json" "$tmp/small_summary.json"
-      "$tmp/small_trials.jsonl" "$tmp/detectors_summary.json" "$tmp/detectors_trials.jsonl")
+      "$tmp/small_trials.jsonl" "$tmp/detectors_summary.json" "$tmp/detectors_trials.jsonl"
+      "$tmp/reference.json" "$tmp/backends_summary.json" "$tmp/backends_trials.jsonl")
 for f in "${docs[@]}"; do
   if [[ -s $f ]]; then
     run "valid_$(basename "$f")" "$py" "$validate" "$f"

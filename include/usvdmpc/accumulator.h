@@ -30,6 +30,8 @@ struct LayerTotals {
   long long iterations = 0;
   long long failures = 0;
   long long not_converged = 0;
+  long long reference_solves = 0;  // `reference` backend; written only when > 0
+  long long fallbacks = 0;         // of those, solved again by Ceres
 };
 LayerTotals TotalsOf(const LayerSolveRecord& record);
 

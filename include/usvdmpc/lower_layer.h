@@ -34,6 +34,7 @@ struct LowerLayerOptions {
   Eigen::Vector2d input_max = Eigen::Vector2d::Constant(1.0);
   double function_tolerance = 1e-8;
   int max_iterations = 100;
+  SolverBackend solver = SolverBackend::kCeres;  // scenario lower.solver
 };
 
 // The data of problem P_i at one step: the velocity reference handed down by
@@ -53,6 +54,7 @@ struct LowerLayerSolution {
   int iterations = 0;
   double cost = 0.0;
   double solve_us = 0.0;
+  bool fallback = false;  // as UpperLayerSolution::fallback
   const Eigen::Vector2d& first_input() const { return inputs.front(); }
 };
 

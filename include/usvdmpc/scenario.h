@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "usvdmpc/solve_status.h"
+
 namespace usvdmpc {
 
 enum class PlantMode { kKinematic, kDynamic };
@@ -59,6 +61,7 @@ struct UpperConfig {
   std::array<double, 3> input_min{-2, -2, -2};
   std::array<double, 3> input_max{2, 2, 2};
   UpperKinematics kinematics = UpperKinematics::kNonlinear;
+  SolverBackend solver = SolverBackend::kCeres;  // "ceres" | "reference"
 };
 
 struct LowerConfig {
@@ -74,6 +77,7 @@ struct LowerConfig {
   std::optional<InputReference> input_reference;
   std::optional<int> np;  // default: the upper layer's
   std::optional<int> nc;
+  SolverBackend solver = SolverBackend::kCeres;  // "ceres" | "reference"
 };
 
 struct ReferenceConfig {

@@ -66,6 +66,9 @@ struct LayerSolveRecord {
   long long iterations = 0;
   int failures = 0;
   int not_converged = 0;  // iteration cap reached (result still used)
+  // `reference` backend: solves it ran, and those Ceres solved again.
+  int reference_solves = 0;
+  int fallbacks = 0;
   double max_terminal_residual = 0.0;  // upper layer only
 };
 

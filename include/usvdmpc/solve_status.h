@@ -11,10 +11,22 @@ enum class SolveStatus {
 
 const char* ToString(SolveStatus s);
 
+// Which solver a layer runs (scenario `upper.solver`, `lower.solver`):
+// Ceres (the default), or the problem-specific dense solver of
+// reference_solver.h with Ceres as its fallback: a reference solve that does
+// not converge is solved again by Ceres from the same warm start, and the
+// solution says so (`fallback`).
+enum class SolverBackend { kCeres, kReference };
+
+const char* ToString(SolverBackend b);
+
 // Test-only: a fault injected into one solve (TrialOptions::inject_solve).
 // kFailure makes the solver report a failure; kNonFinite overwrites its
 // result with NaN, which the solver's own finiteness check must catch.
 // Either way the solver then applies its fallback, as on a real failure.
-enum class InjectedFault { kNone, kFailure, kNonFinite };
+// kReferenceNoConvergence makes the `reference` backend's solve report that
+// it did not converge, so that Ceres solves the problem again (no effect on
+// the Ceres backend).
+enum class InjectedFault { kNone, kFailure, kNonFinite, kReferenceNoConvergence };
 
 }  // namespace usvdmpc

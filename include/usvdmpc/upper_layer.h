@@ -50,6 +50,7 @@ struct UpperLayerOptions {
   // Ceres stopping rules (SPEC §7).
   double function_tolerance = 1e-8;
   int max_iterations = 100;
+  SolverBackend solver = SolverBackend::kCeres;  // scenario upper.solver
 };
 
 // A neighbour's accepted assumed trajectory, already aligned with this step:
@@ -83,6 +84,9 @@ struct UpperLayerSolution {
   double cost = 0.0;
   double terminal_residual = 0.0;  // |sqrt(W_T) (z(Np) - z_des(Np))|
   double solve_us = 0.0;           // wall time of the solve on this thread
+  // `reference` backend: the reference solve did not converge and Ceres
+  // solved the problem again (iterations then count both).
+  bool fallback = false;
   // Applied input u*(0|t) (move-blocked input sequence element 0).
   const Eigen::Vector3d& first_input() const { return inputs.front(); }
 };
