@@ -71,9 +71,17 @@ void BM_Trial(benchmark::State& state) {
   }
 }
 
+// Both layers on the Ceres backend (0) or the reference backend (1).
+void SetBackend(Scenario* s, int64_t backend) {
+  s->upper.solver = backend == 0 ? SolverBackend::kCeres : SolverBackend::kReference;
+  s->lower.solver = s->upper.solver;
+}
+
 // One 50-step trial at N_p = range(0), both layers on that horizon, with
 // N_c = 4 (range(1) = 0; N_c = N_p for N_p < 4) or N_c = N_p - 1 (range(1) =
-// 1, the instances of the solve benchmarks). The time to read is cpu_time
+// 1, the instances of the solve benchmarks), both layers on the Ceres
+// backend (range(2) = 0) or the reference backend (range(2) = 1, Ceres as
+// its fallback; fallbacks_per_trial counts those). The time to read is cpu_time
 // (the thread's CPU clock over the iterations: other jobs on this shared
 // machine do not inflate it); cpu_us_per_step is the same per step.
 void BM_TrialHorizon(benchmark::State& state) {
@@ -83,17 +91,22 @@ void BM_TrialHorizon(benchmark::State& state) {
   s.horizon.nc = state.range(1) == 0 ? std::min(4, np) : BenchControlHorizon(np);
   s.lower.np.reset();
   s.lower.nc.reset();
+  SetBackend(&s, state.range(2));
   TrialWorkspace workspace;
   RunTrial(s, SweepTrialOptions(0), &workspace);
   uint64_t k = 0;
   double cpu_us = 0.0;
-  int64_t steps = 0;
+  int64_t steps = 0, fallbacks = 0, trials = 0;
   for (auto _ : state) {
     TrialResult r = RunTrial(s, SweepTrialOptions(k++), &workspace);
     cpu_us += r.timing.cpu_us_total;
     steps += r.steps_run;
+    fallbacks += r.upper.fallbacks + r.lower.fallbacks;
+    ++trials;
   }
   state.counters["nc"] = s.horizon.nc;
+  state.counters["fallbacks_per_trial"] =
+      trials > 0 ? static_cast<double>(fallbacks) / static_cast<double>(trials) : 0.0;
   state.counters["cpu_us_per_step"] = steps > 0 ? cpu_us / static_cast<double>(steps) : 0.0;
 }
 
@@ -101,7 +114,8 @@ void BM_TrialHorizon(benchmark::State& state) {
 // here: the library's rate counters divide by the main thread's CPU time.
 void BM_SweepThroughput(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
-  const Scenario& s = PaperScenario();
+  Scenario s = PaperScenario();
+  SetBackend(&s, state.range(1));
   std::vector<std::unique_ptr<TrialWorkspace>> workspaces;
   for (int i = 0; i < threads; ++i) {
     workspaces.push_back(std::make_unique<TrialWorkspace>());
@@ -138,8 +152,10 @@ void BM_StepTimingReads(benchmark::State& state) {
 BENCHMARK(BM_StepTimingReads)->Unit(benchmark::kNanosecond);
 BENCHMARK(BM_FleetStep)->Arg(6)->Arg(12)->Arg(24)->Arg(48)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Trial)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_TrialHorizon)->ArgsProduct({{3, 5, 10, 20}, {0, 1}})->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_SweepThroughput)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TrialHorizon)
+    ->ArgsProduct({{3, 5, 10, 20}, {0, 1}, {0, 1}})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SweepThroughput)->ArgsProduct({{1, 2}, {0, 1}})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace usvdmpc::bench

@@ -202,6 +202,7 @@ BoxResult MinimizeBox(Model* model, const VectorXd& lo, const VectorXd& hi,
   constexpr double kMuFirst = 1e-6;
   constexpr double kMuMax = 1e12;
   constexpr double kRoundingDecrease = 8.0 * std::numeric_limits<double>::epsilon();
+  constexpr double kStepTolerance = 1e-12;
 
   const int n = model->Size();
   BoxResult result;
@@ -253,12 +254,23 @@ BoxResult MinimizeBox(Model* model, const VectorXd& lo, const VectorXd& hi,
         }
       }
     }
-    // A damped step that the line search accepts without lowering the cost
-    // beyond rounding (Armijo's slope term vanishes next to f) is no
-    // progress either: without this the iteration repeats it until the cap.
-    if (!undamped && outcome == StepOutcome::kAccepted &&
-        !(f - f_trial > kRoundingDecrease * f)) {
-      stalled = true;
+    // Steps too short to matter. An undamped (Newton or Gauss-Newton) step
+    // below 1e-12 relative puts x that close to the stationary point of the
+    // free variables: converged, as Ceres' parameter tolerance says. At
+    // N_p 20 a cost of 1e-20 still has a gradient of ~1e-6 (the long
+    // move-blocked tail makes |J| ~ 1e4), and without this rule the
+    // iteration repeats 1e-18 steps until the cap. A damped step that
+    // lowers the cost by no more than rounding (Armijo's slope term vanishes
+    // next to f), or a damped step as short, is a stall (judged by the
+    // projected gradient below).
+    if (outcome == StepOutcome::kAccepted) {
+      const bool short_step = (ws->x_trial - x).lpNorm<Eigen::Infinity>() <=
+                              kStepTolerance * (1.0 + x.lpNorm<Eigen::Infinity>());
+      if (short_step && undamped) {
+        result.status = SolveStatus::kConverged;  // x stays: the step is below 1e-12
+        break;
+      }
+      if (short_step || (!undamped && !(f - f_trial > kRoundingDecrease * f))) stalled = true;
     }
     if (stalled) {
       // No step lowers the cost: the iterate is optimal to working precision

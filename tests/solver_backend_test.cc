@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <functional>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -28,20 +29,26 @@ Scenario PaperFaults(const std::vector<std::string>& sets = {}) {
   return LoadScenario(Experiment("paper_faults.json"), sets);
 }
 
-// The problems of a trial closed by the reference backend in both layers.
-const RecordedProblems& ReferenceLoopProblems(int np) {
-  static std::vector<std::pair<int, RecordedProblems>> cache;
-  for (const auto& [n, r] : cache) {
-    if (n == np) return r;
+// The problems of a trial closed by the reference backend in both layers,
+// at N_p = np and N_c = nc (both layers).
+const RecordedProblems& ReferenceLoopProblems(int np, int nc) {
+  static std::vector<std::pair<std::pair<int, int>, RecordedProblems>> cache;
+  for (const auto& [key, r] : cache) {
+    if (key == std::pair{np, nc}) return r;
   }
-  cache.emplace_back(np, RecordProblems(PaperFaults({"upper.solver=\"reference\"",
-                                                      "lower.solver=\"reference\""}),
-                                        np));
+  cache.emplace_back(std::pair{np, nc},
+                     RecordProblems(PaperFaults({"upper.solver=\"reference\"",
+                                                 "lower.solver=\"reference\"",
+                                                 "horizon.np=" + std::to_string(np),
+                                                 "horizon.nc=" + std::to_string(nc)}),
+                                    0));
   return cache.back().second;
 }
 
+const RecordedProblems& ReferenceLoopProblems() { return ReferenceLoopProblems(5, 4); }
+
 TEST(SolverBackendTest, ReferenceBackendReturnsTheReferenceSolversOptimum) {
-  const RecordedProblems& r = ReferenceLoopProblems(5);
+  const RecordedProblems& r = ReferenceLoopProblems();
   ASSERT_EQ(r.upper_options.solver, SolverBackend::kReference);
   ASSERT_EQ(r.lower_options.solver, SolverBackend::kReference);
   UpperLayerSolver backend(r.upper_options);
@@ -70,31 +77,33 @@ TEST(SolverBackendTest, ReferenceBackendReturnsTheReferenceSolversOptimum) {
 }
 
 // Every problem of the reference backend's own closed loop converges without
-// the fallback at the horizons benchmarked. Near the optimum of a problem
-// whose cost is at rounding level (a leader on its path, ~1e-9) the damped
-// steps used to be accepted with no decrease until the 200-iteration cap.
+// the fallback at the horizons benchmarked, with N_c = N_p - 1 and N_c = 4.
+// Near the optimum of a problem whose cost is at rounding level (a leader on
+// its path, ~1e-9 at N_p 5, ~1e-20 at N_p 20) the solver used to repeat
+// steps of 1e-18 until the 200-iteration cap.
 TEST(SolverBackendTest, ReferenceConvergesOnItsOwnClosedLoopAtEveryHorizon) {
-  for (int np : {3, 5, 10, 20}) {
-    const RecordedProblems& r = ReferenceLoopProblems(np);
+  for (auto [np, nc] : {std::pair{3, 2}, std::pair{5, 4}, std::pair{10, 9}, std::pair{10, 4},
+                        std::pair{20, 19}, std::pair{20, 4}}) {
+    const RecordedProblems& r = ReferenceLoopProblems(np, nc);
     UpperReferenceSolver upper(r.upper_options);
     UpperLayerSolution a;
     for (size_t i = 0; i < r.upper.size(); ++i) {
       upper.Solve(r.upper[i], &a);
-      ASSERT_EQ(a.status, SolveStatus::kConverged) << "N_p " << np << ", upper instance " << i;
-      EXPECT_LT(a.iterations, 50) << "N_p " << np << ", upper instance " << i;
+      ASSERT_EQ(a.status, SolveStatus::kConverged) << "N_p " << np << ", N_c " << nc << ", upper instance " << i;
+      EXPECT_LT(a.iterations, 50) << "N_p " << np << ", N_c " << nc << ", upper instance " << i;
     }
     LowerReferenceSolver lower(r.model, r.lower_options);
     LowerLayerSolution b;
     for (size_t i = 0; i < r.lower.size(); ++i) {
       lower.Solve(r.lower[i], &b);
-      ASSERT_EQ(b.status, SolveStatus::kConverged) << "N_p " << np << ", lower instance " << i;
-      EXPECT_LT(b.iterations, 50) << "N_p " << np << ", lower instance " << i;
+      ASSERT_EQ(b.status, SolveStatus::kConverged) << "N_p " << np << ", N_c " << nc << ", lower instance " << i;
+      EXPECT_LT(b.iterations, 50) << "N_p " << np << ", N_c " << nc << ", lower instance " << i;
     }
   }
 }
 
 TEST(SolverBackendTest, AFallbackEndsExactlyWhereTheCeresBackendEnds) {
-  const RecordedProblems& r = ReferenceLoopProblems(5);
+  const RecordedProblems& r = ReferenceLoopProblems();
   UpperLayerOptions ceres_options = r.upper_options;
   ceres_options.solver = SolverBackend::kCeres;
   UpperLayerSolver backend(r.upper_options), ceres(ceres_options);
@@ -129,7 +138,7 @@ TEST(SolverBackendTest, AFallbackEndsExactlyWhereTheCeresBackendEnds) {
 // A failure injected into a reference-backend solve falls back on the warm
 // start exactly as the Ceres backend does.
 TEST(SolverBackendTest, AFailureFallsBackOnTheWarmStartWithEitherBackend) {
-  const RecordedProblems& r = ReferenceLoopProblems(5);
+  const RecordedProblems& r = ReferenceLoopProblems();
   UpperLayerOptions ceres_options = r.upper_options;
   ceres_options.solver = SolverBackend::kCeres;
   UpperLayerSolver backend(r.upper_options), ceres(ceres_options);
