@@ -175,13 +175,19 @@ TEST(SweepValidateTest, DrawBoundThatBreaksTheScenarioIsNamed) {
   EXPECT_TRUE(HasSubstr(e.what(), "faults[0].end"));
 }
 
+// Every ready sweep (experiments/*_sweep.json), so that a new one is checked
+// without being listed here.
 TEST(SweepValidateTest, ShippedSweepsAreValid) {
-  for (const char* name : {"sigma_sweep.json", "disturbance_sweep.json", "fault_timing_sweep.json",
-                           "horizon_sweep.json"}) {
-    const std::string file = std::string(USVDMPC_SOURCE_DIR "/experiments/") + name;
-    SCOPED_TRACE(file);
-    EXPECT_NO_THROW(ValidateSweep(LoadSweep(file)));
+  int sweeps = 0;
+  for (const auto& entry :
+       std::filesystem::directory_iterator(std::string(USVDMPC_SOURCE_DIR "/experiments"))) {
+    const std::string name = entry.path().filename().string();
+    if (name.size() < 11 || name.compare(name.size() - 11, 11, "_sweep.json") != 0) continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_NO_THROW(ValidateSweep(LoadSweep(entry.path().string())));
+    ++sweeps;
   }
+  EXPECT_GE(sweeps, 9);
 }
 
 TEST(SweepCellsTest, CartesianProductInFileOrderLastKeyFastest) {
