@@ -429,10 +429,54 @@ class ScenarioParser {
   }
 
   void ParseReference(const json& v, ReferenceConfig* r) const {
-    CheckKeys(v, "reference", {"start", "heading", "speed"});
+    CheckKeys(v, "reference", {"start", "heading", "speed", "path"});
     if (const json* x = Find(v, "start")) r->start = Vector<2>(*x, "reference.start");
     if (const json* x = Find(v, "heading")) r->heading = Number(*x, "reference.heading");
     if (const json* x = Find(v, "speed")) r->speed = NonNegative(*x, "reference.speed");
+    if (const json* x = Find(v, "path")) ParsePath(*x, &r->path);
+  }
+
+  // reference.path: [{"type": "straight", "length": L} |
+  //                  {"type": "arc", "radius": R, "angle": a}, ...]
+  void ParsePath(const json& v, std::vector<PathPiece>* pieces) const {
+    List(v, "reference.path");
+    if (v.size() > static_cast<std::size_t>(kMaxPathPieces)) {
+      Fail("reference.path", "at most " + std::to_string(kMaxPathPieces) +
+                                 " pieces (the cap on path pieces), got " + std::to_string(v.size()));
+    }
+    pieces->clear();
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      const std::string path = Element("reference.path", k);
+      const json& item = v[k];
+      if (!item.is_object()) Fail(path, "expected an object {\"type\": \"straight\" | \"arc\", ...}");
+      const json* type = Find(item, "type");
+      if (!type) Fail(Child(path, "type"), "required: \"straight\" or \"arc\"");
+      const std::string name = String(*type, Child(path, "type"));
+      PathPiece piece;
+      if (name == "straight") {
+        CheckKeys(item, path, {"type", "length"});
+        const json* length = Find(item, "length");
+        if (!length) Fail(Child(path, "length"), "required for a straight piece");
+        piece.type = PathPieceType::kStraight;
+        piece.length = Positive(*length, Child(path, "length"));
+      } else if (name == "arc") {
+        CheckKeys(item, path, {"type", "radius", "angle"});
+        const json* radius = Find(item, "radius");
+        const json* angle = Find(item, "angle");
+        if (!radius) Fail(Child(path, "radius"), "required for an arc");
+        if (!angle) Fail(Child(path, "angle"), "required for an arc (rad, + to the left)");
+        piece.type = PathPieceType::kArc;
+        piece.radius = Positive(*radius, Child(path, "radius"));
+        piece.angle = Number(*angle, Child(path, "angle"));
+        if (piece.angle == 0.0 || std::abs(piece.angle) > 8.0 * std::acos(-1.0)) {
+          Fail(Child(path, "angle"), "an arc turns by a non-zero angle of at most 8 pi rad, got " +
+                                         FormatNumber(piece.angle));
+        }
+      } else {
+        Fail(Child(path, "type"), "unknown path piece \"" + name + "\": \"straight\" or \"arc\"");
+      }
+      pieces->push_back(piece);
+    }
   }
 
   // A present key whose value is set: not null, nor an object of unset
@@ -1065,6 +1109,8 @@ const json& PathSchema() {
     s["topology"]["edges"] = list_of(json::array({0, 0}));
     s["topology"]["backups"] = json{{kMapMarker, list_of(0)}};
     s["network"]["links"] = list_of(json{{"link", json::array({0, 0})}, {"loss", 0.0}});
+    s["reference"]["path"] =
+        list_of(json{{"type", "straight"}, {"length", 0.0}, {"radius", 0.0}, {"angle", 0.0}});
     s["faults"] = list_of(json{{"type", "bias"},
                                {"link", json::array({0, 0})},
                                {"agent", 0},
@@ -1574,8 +1620,18 @@ json ScenarioToJson(const Scenario& s) {
                   {"np", s.lower_np()},
                   {"nc", s.lower_nc()},
                   {"solver", ToString(s.lower.solver)}};
-  doc["reference"] = {
-      {"start", s.reference.start}, {"heading", s.reference.heading}, {"speed", s.reference.speed}};
+  json path = json::array();
+  for (const PathPiece& piece : s.reference.path) {
+    if (piece.type == PathPieceType::kStraight) {
+      path.push_back({{"type", "straight"}, {"length", piece.length}});
+    } else {
+      path.push_back({{"type", "arc"}, {"radius", piece.radius}, {"angle", piece.angle}});
+    }
+  }
+  doc["reference"] = {{"start", s.reference.start},
+                      {"heading", s.reference.heading},
+                      {"speed", s.reference.speed},
+                      {"path", path}};
   doc["formation"] = {{"offsets", list2(s.offsets)}};
   doc["initial"] = {{"poses", list3(s.initial_poses)}};
   if (s.initial_velocities.empty()) {

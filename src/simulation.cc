@@ -211,12 +211,12 @@ struct FleetSimulation::Impl {
       const Eigen::Vector2d p = v.pose.head<2>();
       positions[i] = p;
       // std::max would drop a NaN: every term is checked (SPEC §11).
-      const double slot_error = (p - (ref + context.slot_world[i])).norm();
+      const double slot_error = (p - (ref + context.Slot(i, t))).norm();
       finite = finite && v.pose.allFinite() && v.nu.allFinite() && std::isfinite(slot_error);
       formation = std::max(formation, slot_error);
       if (i > 0) {
         const Eigen::Vector2d rel = p - leader;
-        shape = std::max(shape, (rel - (context.slot_world[i] - context.slot_world[0])).norm());
+        shape = std::max(shape, (rel - (context.Slot(i, t) - context.Slot(0, t))).norm());
       }
     }
     if (!finite) formation = shape = std::numeric_limits<double>::infinity();

@@ -60,10 +60,27 @@ ControllerContext::ControllerContext(const Scenario& s, const VesselModel& contr
       lower(LowerOptionsFor(s, controller_model)),
       path_step(s.reference.speed * s.dt * UnitVector(s.reference.heading)),
       input_reference(s.lower.input_reference ? *s.lower.input_reference
-                                              : controller_model.input_reference) {
+                                              : controller_model.input_reference),
+      path(ToVector(s.reference.start), s.reference.heading, s.reference.path) {
   for (const auto& o : s.offsets) {
     slot_world.push_back(Rotation2(s.reference.heading) * ToVector(o));
+    offsets.push_back(ToVector(o));
   }
+}
+
+Eigen::Vector2d ControllerContext::PathShift(int from, int to) const {
+  if (!curved()) return static_cast<double>(to - from) * path_step;
+  return Reference(to) - Reference(from);
+}
+
+double ControllerContext::PathHeading(int step) const {
+  if (!curved()) return scenario->reference.heading;
+  return path.Heading(scenario->reference.speed * scenario->dt * step);
+}
+
+Eigen::Vector2d ControllerContext::Slot(int i, int step) const {
+  if (!curved()) return slot_world[i];
+  return Rotation2(PathHeading(step)) * offsets[i];
 }
 
 Eigen::Vector2d ControllerContext::InputReferenceFor(const Eigen::Vector3d& nu_ref) const {
@@ -79,6 +96,7 @@ Eigen::Vector2d ControllerContext::InputReferenceFor(const Eigen::Vector3d& nu_r
 }
 
 Eigen::Vector2d ControllerContext::Reference(int step) const {
+  if (curved()) return path.Position(scenario->reference.speed * scenario->dt * step);
   return ToVector(scenario->reference.start) + static_cast<double>(step) * path_step;
 }
 
@@ -120,12 +138,14 @@ void VesselController::EstimateReference(int t) {
   int count = 0;
   for (const InLink& l : links_) {
     if (!l.active || l.failed) continue;
-    sum += AdvancedReference(l.last, t, c_->path_step);
+    // The relayed estimate, moved along the path from the step it was for.
+    sum += c_->curved() ? Eigen::Vector2d(l.last.reference + c_->PathShift(l.last.sent_step + 1, t))
+                        : AdvancedReference(l.last, t, c_->path_step);
     ++count;
   }
   // Without a healthy sender the vessel dead-reckons along the path.
   reference_ = count > 0 ? Eigen::Vector2d(sum / count)
-                         : Eigen::Vector2d(reference_ + c_->path_step);
+                         : Eigen::Vector2d(reference_ + c_->PathShift(t - 1, t));
 }
 
 void VesselController::Compensate(const Eigen::Vector3d& measured_pose) {
@@ -148,10 +168,23 @@ const UpperLayerSolution& VesselController::Plan(int t,
   p.u_prev = measured_nu;
   p.d_hat = c_->features.post_verification ? d_hat_ : Eigen::Vector2d::Zero();
   // z_des(k): the reference estimate advanced k steps along the path, plus the slot.
-  for (int k = 0; k <= np; ++k) {
-    const Eigen::Vector2d pos =
-        reference_ + static_cast<double>(k) * c_->path_step + c_->slot_world[index_];
-    p.z_des[k] = Eigen::Vector3d(pos.x(), pos.y(), s.reference.heading);
+  if (!c_->curved()) {
+    for (int k = 0; k <= np; ++k) {
+      const Eigen::Vector2d pos =
+          reference_ + static_cast<double>(k) * c_->path_step + c_->slot_world[index_];
+      p.z_des[k] = Eigen::Vector3d(pos.x(), pos.y(), s.reference.heading);
+    }
+  } else {
+    // On a turn the slot turns with the path, and V_des is the slot's own
+    // velocity in a steady turn of the path's curvature kappa at t: surge
+    // speed (1 - kappa o_y), yaw rate speed kappa.
+    for (int k = 0; k <= np; ++k) {
+      const Eigen::Vector2d pos = reference_ + c_->PathShift(t, t + k) + c_->Slot(index_, t + k);
+      p.z_des[k] = Eigen::Vector3d(pos.x(), pos.y(), c_->PathHeading(t + k));
+    }
+    const double kappa = c_->path.Curvature(s.reference.speed * s.dt * t);
+    p.v_des = Eigen::Vector3d(s.reference.speed * (1.0 - kappa * c_->offsets[index_].y()), 0.0,
+                              s.reference.speed * kappa);
   }
   p.use_assumed = c_->features.assumed_state_term;
   if (p.use_assumed) p.z_assumed = assumed_;
@@ -162,7 +195,17 @@ const UpperLayerSolution& VesselController::Plan(int t,
       if (static_cast<int>(p.neighbours.size()) <= used) p.neighbours.emplace_back();
       UpperNeighbour& nb = p.neighbours[used++];
       AlignedTrajectory(l.last, t, np, &nb.trajectory);
-      nb.offset_difference = c_->slot_world[index_] - c_->slot_world[l.sender];
+      if (!c_->curved()) {
+        nb.offset_difference = c_->slot_world[index_] - c_->slot_world[l.sender];
+      } else {
+        // On a curved path the slots' difference turns with the path over
+        // the horizon: it is folded into the neighbour's trajectory,
+        // z(k) - (z_j(k) + o_i(t+k) - o_j(t+k)).
+        for (int k = 0; k <= np; ++k) {
+          nb.trajectory[k].head<2>() += c_->Slot(index_, t + k) - c_->Slot(l.sender, t + k);
+        }
+        nb.offset_difference.setZero();
+      }
     }
   }
   p.neighbours.resize(used);
@@ -185,7 +228,7 @@ const UpperLayerSolution& VesselController::Plan(int t,
   outbox_.sent_step = t;
   outbox_.pose = measured_pose;
   outbox_.assumed = assumed_;
-  outbox_.reference = reference_ + c_->path_step;
+  outbox_.reference = reference_ + c_->PathShift(t, t + 1);
   return upper_;
 }
 

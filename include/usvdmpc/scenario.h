@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "usvdmpc/path.h"
 #include "usvdmpc/solve_status.h"
 
 namespace usvdmpc {
@@ -84,6 +85,9 @@ struct ReferenceConfig {
   std::array<double, 2> start{2, 8};
   double heading = 0.0;  // rad, world frame
   double speed = 1.0;    // L/s
+  // Straight segments and arcs from start along heading, then straight on
+  // (path.h); empty: the paper's straight line.
+  std::vector<PathPiece> path;
 };
 
 struct TopologyConfig {

@@ -46,10 +46,20 @@ struct ControllerContext {
   Eigen::Vector2d path_step = Eigen::Vector2d::Zero();  // reference displacement per step
   std::vector<Eigen::Vector2d> slot_world;              // R(theta) o_i
   InputReference input_reference = InputReference::kSteadyState;  // the lower cost's tau_eq
+  // `reference.path`: the segments and arcs (straight() on the paper's line,
+  // where every quantity below is the straight-line formula, unchanged).
+  ReferencePath path;
+  std::vector<Eigen::Vector2d> offsets;  // o_i, path frame
 
   ControllerContext(const Scenario& s, const VesselModel& controller_model);
+  bool curved() const { return !path.straight(); }
   // The reference position at a step, as the leader knows it (SPEC D15).
   Eigen::Vector2d Reference(int step) const;
+  // Where the reference moves from step `from` to step `to` along the path.
+  Eigen::Vector2d PathShift(int from, int to) const;
+  // The path's heading at a step, and slot i there: R(heading) o_i.
+  double PathHeading(int step) const;
+  Eigen::Vector2d Slot(int i, int step) const;
   // tau_eq for a velocity reference under the reading in force (SPEC §10).
   Eigen::Vector2d InputReferenceFor(const Eigen::Vector3d& nu_ref) const;
 };

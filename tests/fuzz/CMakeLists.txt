@@ -14,7 +14,8 @@ find_package(nlohmann_json 3.9 REQUIRED)
 
 set(src ${USVDMPC_SOURCE_DIR}/src)
 add_executable(readers_fuzz readers_fuzz.cc
-  ${src}/scenario_io.cc ${src}/sweep.cc ${src}/scenario.cc ${src}/topology.cc ${src}/vessel.cc ${src}/formation.cc)
+  ${src}/scenario_io.cc ${src}/sweep.cc ${src}/scenario.cc ${src}/topology.cc ${src}/vessel.cc ${src}/formation.cc
+  ${src}/path.cc)
 target_compile_features(readers_fuzz PRIVATE cxx_std_20)
 target_include_directories(readers_fuzz PRIVATE ${USVDMPC_SOURCE_DIR}/include)
 target_link_libraries(readers_fuzz PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json)
