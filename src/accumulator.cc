@@ -40,14 +40,6 @@ namespace {
 // JSON has no NaN or infinity (SPEC §13): they are written as null.
 json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
-// The `reference` backend's counts, written only where it ran (outputs of
-// Ceres-only runs stay as they were).
-void AddBackendCounts(const LayerTotals& t, json* out) {
-  if (t.reference_solves == 0) return;
-  (*out)["reference_solves"] = t.reference_solves;
-  (*out)["fallbacks"] = t.fallbacks;
-}
-
 json Rate(long long x, long long n) {
   return n > 0 ? json(static_cast<double>(x) / static_cast<double>(n)) : json(nullptr);
 }
@@ -353,7 +345,7 @@ json CellAccumulator::State() const {
                 {"failures", l.totals.failures},
                 {"not_converged", l.totals.not_converged},
                 {"wall_us", LogState(l.wall_us)}};
-    AddBackendCounts(l.totals, &out);
+    AddBackendCounts(l.totals.reference_solves, l.totals.fallbacks, &out);
     return out;
   };
   json errors = json::array();
@@ -519,7 +511,7 @@ json CellAccumulator::Statistics() const {
                                         ? Number(static_cast<double>(l.totals.iterations) /
                                                  static_cast<double>(l.totals.solves))
                                         : null}};
-    AddBackendCounts(l.totals, &out);
+    AddBackendCounts(l.totals.reference_solves, l.totals.fallbacks, &out);
     if (l.totals.reference_solves > 0) {
       out["fallback_rate"] = Rate(l.totals.fallbacks, l.totals.reference_solves);
     }

@@ -52,6 +52,26 @@ inline double MicrosecondsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// The `reference` backend's first try (either layer): the reference solver,
+// if the layer has one, solves into *solution; true when it converged.
+// Otherwise solution->fallback says whether it ran (Ceres then solves again,
+// its iterations added to the reference solver's). `inject` may make the
+// reference solve report no convergence (tests).
+template <typename Reference, typename Problem, typename Solution>
+bool SolvedByReference(Reference* reference,
+                       const Problem& problem,
+                       Solution* solution,
+                       InjectedFault inject) {
+  solution->fallback = false;
+  if (reference == nullptr) return false;
+  reference->Solve(problem, solution);
+  if (inject == InjectedFault::kReferenceNoConvergence) {
+    solution->status = SolveStatus::kNoConvergence;
+  }
+  solution->fallback = solution->status != SolveStatus::kConverged;
+  return !solution->fallback;
+}
+
 // A Ceres problem with one parameter block x (n values) in a box
 // lo <= x <= hi and one residual block, built once and solved many times
 // with an outer active set.

@@ -311,17 +311,7 @@ void LowerLayerSolver::Solve(const LowerLayerProblem& problem,
   const auto t0 = std::chrono::steady_clock::now();
   Impl& im = *impl_;
   const int nc = options_.nc;
-  solution->fallback = false;
-  bool solved = false;
-  if (im.reference) {
-    im.reference->Solve(problem, solution);
-    if (inject == InjectedFault::kReferenceNoConvergence) {
-      solution->status = SolveStatus::kNoConvergence;
-    }
-    solved = solution->status == SolveStatus::kConverged;
-    solution->fallback = !solved;
-  }
-  if (!solved) {
+  if (!internal::SolvedByReference(im.reference.get(), problem, solution, inject)) {
     const int reference_iterations = solution->fallback ? solution->iterations : 0;
     im.data.problem = &problem;
     im.data.c = model_.M_inv * problem.tau_d;

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <sstream>
 
+#include "usvdmpc/accumulator.h"
 #include "usvdmpc/scenario_io.h"
 
 namespace usvdmpc {
@@ -58,10 +59,7 @@ json LayerSolveJson(const LayerSolveRecord& r) {
                                                  : std::nan(""))},
           {"failures", r.failures},
           {"not_converged", r.not_converged}};
-  if (r.reference_solves > 0) {
-    out["reference_solves"] = r.reference_solves;
-    out["fallbacks"] = r.fallbacks;
-  }
+  AddBackendCounts(r.reference_solves, r.fallbacks, &out);
   return out;
 }
 

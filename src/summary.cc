@@ -277,10 +277,7 @@ ordered_json TrialRecordJson(const TrialRecord& r) {
                               {"iterations", t.iterations},
                               {"failures", t.failures},
                               {"not_converged", t.not_converged}};
-      if (t.reference_solves > 0) {
-        layer_json["reference_solves"] = t.reference_solves;
-        layer_json["fallbacks"] = t.fallbacks;
-      }
+      AddBackendCounts(t.reference_solves, t.fallbacks, &layer_json);
       return layer_json;
     };
     out["solver"] = {{"upper", layer(r.upper)}, {"lower", layer(r.lower)}};

@@ -376,17 +376,7 @@ void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
   Impl& im = *impl_;
   const auto t0 = std::chrono::steady_clock::now();
   const int nc = options_.nc;
-  solution->fallback = false;
-  bool solved = false;
-  if (im.reference) {
-    im.reference->Solve(problem, solution);
-    if (inject == InjectedFault::kReferenceNoConvergence) {
-      solution->status = SolveStatus::kNoConvergence;
-    }
-    solved = solution->status == SolveStatus::kConverged;
-    solution->fallback = !solved;
-  }
-  if (!solved) {
+  if (!internal::SolvedByReference(im.reference.get(), problem, solution, inject)) {
     // Ceres, from the warm start (a fallback solve ends where the Ceres
     // backend would).
     const int reference_iterations = solution->fallback ? solution->iterations : 0;

@@ -35,6 +35,15 @@ struct LayerTotals {
 };
 LayerTotals TotalsOf(const LayerSolveRecord& record);
 
+// The `reference` backend's counts of a layer record, written only where it
+// ran (a layer on Ceres writes neither: its outputs stay as they were).
+template <typename Json>
+void AddBackendCounts(long long reference_solves, long long fallbacks, Json* out) {
+  if (reference_solves == 0) return;
+  (*out)["reference_solves"] = reference_solves;
+  (*out)["fallbacks"] = fallbacks;
+}
+
 // What a sweep keeps of one trial once the trial is over: everything a
 // trials.jsonl line carries apart from the scenario (time series dropped).
 struct TrialRecord {

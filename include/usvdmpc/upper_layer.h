@@ -123,7 +123,13 @@ class UpperLayerSolver {
 
   // Solves problem F_i. Never throws on a numerical failure: the status says
   // so and the solution then holds the warm start, rolled out. `inject`
-  // (tests only) makes this solve fail.
+  // (tests only) makes this solve fail. With options.solver == kReference
+  // the reference solver (reference_solver.h) solves it; if it does not
+  // converge, Ceres solves it again from the warm start and the solution's
+  // `fallback` is set. With options.solver == kReference
+  // the reference solver (reference_solver.h) solves it; if it does not
+  // converge, Ceres solves it again from the warm start and the solution's
+  // `fallback` is set.
   void Solve(const UpperLayerProblem& problem,
              UpperLayerSolution* solution,
              InjectedFault inject = InjectedFault::kNone);
