@@ -125,11 +125,42 @@ bool SensingConfig::exact_velocity() const {
   return AllZero(velocity_std) && AllZero(velocity_bias);
 }
 
-double NetworkConfig::LossOn(int sender, int receiver) const {
-  for (const LinkLossConfig& l : links) {
-    if (l.link[0] == sender && l.link[1] == receiver) return l.loss;
+namespace {
+
+const LinkNetworkConfig* FindLink(const std::vector<LinkNetworkConfig>& links, int sender,
+                                  int receiver) {
+  for (const LinkNetworkConfig& l : links) {
+    if (l.link[0] == sender && l.link[1] == receiver) return &l;
   }
-  return loss;
+  return nullptr;
+}
+
+}  // namespace
+
+double NetworkConfig::LossOn(int sender, int receiver) const {
+  const LinkNetworkConfig* l = FindLink(links, sender, receiver);
+  return l && l->loss ? *l->loss : loss;
+}
+
+LatencyConfig NetworkConfig::LatencyOn(int sender, int receiver) const {
+  const LinkNetworkConfig* l = FindLink(links, sender, receiver);
+  return l && l->latency ? *l->latency : latency;
+}
+
+BurstConfig NetworkConfig::BurstOn(int sender, int receiver) const {
+  const LinkNetworkConfig* l = FindLink(links, sender, receiver);
+  return l && l->burst ? *l->burst : burst;
+}
+
+bool NetworkConfig::Active() const {
+  if (loss > 0.0 || !latency.zero() || !burst.off()) return true;
+  for (const LinkNetworkConfig& l : links) {
+    if ((l.loss && *l.loss > 0.0) || (l.latency && !l.latency->zero()) ||
+        (l.burst && !l.burst->off())) {
+      return true;
+    }
+  }
+  return false;
 }
 
 AlgorithmFeatures FeaturesOf(Algorithm a) {

@@ -756,10 +756,47 @@ class ScenarioParser {
     return x;
   }
 
+  // `{"fixed": d}` or `{"min": a, "max": b}` (each defaulting to 0), whole
+  // steps in [0, kMaxLatency]; a null `fixed` is unset (the defaults
+  // document's).
+  LatencyConfig ParseLatency(const json& v, const std::string& path) const {
+    CheckKeys(v, path, {"fixed", "min", "max"});
+    LatencyConfig c;
+    if (const json* x = FindSet(v, "fixed")) {
+      for (const char* other : {"min", "max"}) {
+        if (Find(v, other)) {
+          Fail(Child(path, other), std::string("exclusive with ") + Child(path, "fixed") +
+                                       " (fixed d is min = max = d)");
+        }
+      }
+      c.min = c.max = Integer(*x, Child(path, "fixed"), 0, kMaxLatency);
+      return c;
+    }
+    if (const json* x = Find(v, "min")) c.min = Integer(*x, Child(path, "min"), 0, kMaxLatency);
+    if (const json* x = Find(v, "max")) c.max = Integer(*x, Child(path, "max"), 0, kMaxLatency);
+    if (c.max < c.min) {
+      Fail(Child(path, "max"), "must be at least " + Child(path, "min") + " = " +
+                                   std::to_string(c.min) + ", got " + std::to_string(c.max));
+    }
+    return c;
+  }
+
+  BurstConfig ParseBurst(const json& v, const std::string& path) const {
+    CheckKeys(v, path, {"p", "r", "loss_good", "loss_bad"});
+    BurstConfig c;
+    if (const json* x = Find(v, "p")) c.p = Probability(*x, Child(path, "p"));
+    if (const json* x = Find(v, "r")) c.r = Probability(*x, Child(path, "r"));
+    if (const json* x = Find(v, "loss_good")) c.loss_good = Probability(*x, Child(path, "loss_good"));
+    if (const json* x = Find(v, "loss_bad")) c.loss_bad = Probability(*x, Child(path, "loss_bad"));
+    return c;
+  }
+
   void ParseNetwork(const json& v, Scenario* s) const {
-    CheckKeys(v, "network", {"loss", "links"});
+    CheckKeys(v, "network", {"loss", "latency", "burst", "links"});
     NetworkConfig& c = s->network;
     if (const json* x = Find(v, "loss")) c.loss = Probability(*x, "network.loss");
+    if (const json* x = Find(v, "latency")) c.latency = ParseLatency(*x, "network.latency");
+    if (const json* x = Find(v, "burst")) c.burst = ParseBurst(*x, "network.burst");
     if (const json* x = Find(v, "links")) {
       List(*x, "network.links");
       const Topology topology = BuildTopology(s->topology, s->num_vessels());
@@ -767,20 +804,27 @@ class ScenarioParser {
       for (std::size_t k = 0; k < x->size(); ++k) {
         const std::string path = Element("network.links", k);
         const json& e = (*x)[k];
-        CheckKeys(e, path, {"link", "loss"});
-        LinkLossConfig l;
+        CheckKeys(e, path, {"link", "loss", "latency", "burst"});
+        LinkNetworkConfig l;
         const json* link = Find(e, "link");
         if (!link) Fail(Child(path, "link"), "required");
         l.link = Link(*link, Child(path, "link"), topology);
-        for (const LinkLossConfig& before : c.links) {
+        for (const LinkNetworkConfig& before : c.links) {
           if (before.link == l.link) {
             Fail(Child(path, "link"), "link " + std::to_string(l.link[0]) + "->" +
                                           std::to_string(l.link[1]) + " is listed twice");
           }
         }
         const json* loss = Find(e, "loss");
-        if (!loss) Fail(Child(path, "loss"), "required");
-        l.loss = Probability(*loss, Child(path, "loss"));
+        const json* latency = Find(e, "latency");
+        const json* burst = Find(e, "burst");
+        if (!loss && !latency && !burst) {
+          Fail(Child(path, "loss"), "required: a link entry sets at least one of loss, latency, "
+                                    "burst");
+        }
+        if (loss) l.loss = Probability(*loss, Child(path, "loss"));
+        if (latency) l.latency = ParseLatency(*latency, Child(path, "latency"));
+        if (burst) l.burst = ParseBurst(*burst, Child(path, "burst"));
         c.links.push_back(l);
       }
     }
@@ -1039,7 +1083,12 @@ const json& PathSchema() {
     s["initial"]["velocities"] = list_of(json::array({0.0, 0.0, 0.0}));
     s["topology"]["edges"] = list_of(json::array({0, 0}));
     s["topology"]["backups"] = json{{kMapMarker, list_of(0)}};
-    s["network"]["links"] = list_of(json{{"link", json::array({0, 0})}, {"loss", 0.0}});
+    const json latency = {{"fixed", nullptr}, {"min", 0}, {"max", 0}};
+    const json burst = {{"p", 0.0}, {"r", 1.0}, {"loss_good", 0.0}, {"loss_bad", 1.0}};
+    s["network"]["links"] = list_of(json{{"link", json::array({0, 0})},
+                                         {"loss", 0.0},
+                                         {"latency", latency},
+                                         {"burst", burst}});
     s["faults"] = list_of(json{{"type", "bias"},
                                {"link", json::array({0, 0})},
                                {"agent", 0},
@@ -1387,6 +1436,9 @@ const json& ScenarioDefaults() {
     d["topology"]["generate"] = {{"senders", nullptr}, {"backups", nullptr}};
     d["initial"]["near_slots"] = {{"spread", nullptr}, {"heading", nullptr}, {"seed", nullptr}};
     d["lower"]["nc"] = nullptr;
+    // Written by ScenarioToJson only when set; `fixed` is min = max.
+    d["network"]["latency"] = {{"fixed", nullptr}, {"min", 0}, {"max", 0}};
+    d["network"]["burst"] = {{"p", 0.0}, {"r", 1.0}, {"loss_good", 0.0}, {"loss_bad", 1.0}};
     return d;
   }();
   return defaults;
@@ -1579,11 +1631,28 @@ json ScenarioToJson(const Scenario& s) {
                     {"pose_bias", s.sensing.pose_bias},
                     {"velocity_std", s.sensing.velocity_std},
                     {"velocity_bias", s.sensing.velocity_bias}};
-  json loss_links = json::array();
-  for (const LinkLossConfig& l : s.network.links) {
-    loss_links.push_back({{"link", l.link}, {"loss", l.loss}});
+  // Latency and bursts are written only where they are set to something
+  // other than their defaults, so that a document without them reads as it
+  // did before they existed.
+  const auto latency_json = [](const LatencyConfig& l) {
+    return json{{"min", l.min}, {"max", l.max}};
+  };
+  const auto burst_json = [](const BurstConfig& b) {
+    return json{{"p", b.p}, {"r", b.r}, {"loss_good", b.loss_good}, {"loss_bad", b.loss_bad}};
+  };
+  json network_links = json::array();
+  for (const LinkNetworkConfig& l : s.network.links) {
+    json entry = {{"link", l.link}};
+    if (l.loss) entry["loss"] = *l.loss;
+    if (l.latency) entry["latency"] = latency_json(*l.latency);
+    if (l.burst) entry["burst"] = burst_json(*l.burst);
+    network_links.push_back(entry);
   }
-  doc["network"] = {{"loss", s.network.loss}, {"links", loss_links}};
+  doc["network"] = {{"loss", s.network.loss}, {"links", network_links}};
+  if (!(s.network.latency == LatencyConfig{})) {
+    doc["network"]["latency"] = latency_json(s.network.latency);
+  }
+  if (!(s.network.burst == BurstConfig{})) doc["network"]["burst"] = burst_json(s.network.burst);
   json faults = json::array();
   for (const FaultConfig& f : s.faults) {
     json fault = {{"type", ToString(f.type)},

@@ -59,6 +59,19 @@ expect_bad bad_safety "paper.json: success.safety_distance" "$src/experiments/pa
   --set success.safety_distance=-0.5
 expect_bad bad_fail_on_collision "paper.json: success.fail_on_collision" \
   "$src/experiments/paper.json" --set success.fail_on_collision=1
+# Network conditions: the path of the bad key, exit 2 (experiments/README.md).
+expect_bad latency_range "paper.json: network.latency.max" "$src/experiments/paper.json" \
+  --set 'network.latency={"min": 3, "max": 1}'
+expect_bad latency_type "paper.json: network.latency.fixed" "$src/experiments/paper.json" \
+  --set 'network.latency.fixed=1.5'
+expect_bad latency_exclusive "paper.json: network.latency.min" "$src/experiments/paper.json" \
+  --set 'network.latency={"fixed": 2, "min": 1}'
+expect_bad burst_p "paper.json: network.burst.p" "$src/experiments/paper.json" \
+  --set network.burst.p=1.5
+expect_bad burst_unknown "network.burst.q" "$src/experiments/paper.json" \
+  --set network.burst.q=0.5
+expect_bad link_latency "paper.json: network.links[0].latency.min" \
+  "$src/experiments/paper.json" --set 'network.links=[{"link": [2, 4], "latency": {"min": -1}}]'
 
 # An existing output file survives a failing run untouched.
 echo keep > "$tmp/keep.json"

@@ -141,19 +141,63 @@ struct SensingConfig {
   bool exact_velocity() const;
 };
 
-// Message loss apart from faults (SPEC §6.2 step 6): every message sent on
-// a link is lost with that link's probability, independently of every other
-// (Bernoulli). A lost message never reaches its receiver, so it is never
-// verified; the receiver counts it missing, as it does a dropped one.
-struct LinkLossConfig {
-  std::array<int, 2> link{0, 0};  // [sender, receiver], 1-based
-  double loss = 0.0;              // probability in [0, 1]
+// Network conditions apart from faults (SPEC §6.2 step 6; experiments/README.md
+// "Network conditions"). After the faults have acted on a message (as sent),
+// the channel may lose it, independently (Bernoulli, `loss`) or in bursts
+// (Gilbert-Elliott, `burst`), and delays the rest by a whole number of steps
+// (`latency`). A lost message never reaches its receiver, so it is never
+// verified; the receiver counts a step at which nothing (new) arrives as a
+// missing message, as it does a dropped one.
+
+// Delay of each message in whole steps, uniform on the integers [min, max]
+// (min = max: fixed); 0 is delivery in the step it was sent, the paper's.
+struct LatencyConfig {
+  int min = 0;
+  int max = 0;
+  bool zero() const { return max == 0; }
+  bool operator==(const LatencyConfig& o) const { return min == o.min && max == o.max; }
+};
+
+// Gilbert-Elliott channel of one link: a two-state Markov chain over the
+// steps, good -> bad with probability p, bad -> good with probability r, and
+// each message lost with loss_good / loss_bad in the state of its step. The
+// chain starts from its stationary law, P(bad) = p / (p + r) (good when
+// p + r = 0). Stationary loss rate (p loss_bad + r loss_good) / (p + r);
+// mean bad run 1 / r steps.
+struct BurstConfig {
+  double p = 0.0;
+  double r = 1.0;
+  double loss_good = 0.0;
+  double loss_bad = 1.0;
+  // Never loses a message: the chain never leaves the good state, which
+  // loses nothing.
+  bool off() const { return p <= 0.0 && loss_good <= 0.0; }
+  bool operator==(const BurstConfig& o) const {
+    return p == o.p && r == o.r && loss_good == o.loss_good && loss_bad == o.loss_bad;
+  }
+};
+
+// What one link has instead of the fleet-wide values: each key it lists
+// replaces the fleet-wide one for that link, each key it omits inherits it.
+struct LinkNetworkConfig {
+  std::array<int, 2> link{0, 0};         // [sender, receiver], 1-based
+  std::optional<double> loss;            // probability in [0, 1]
+  std::optional<LatencyConfig> latency;  // the whole object
+  std::optional<BurstConfig> burst;      // the whole object
 };
 struct NetworkConfig {
-  double loss = 0.0;                  // every link's, unless listed in `links`
-  std::vector<LinkLossConfig> links;  // per-link probabilities, each link once
-  // The probability for sender -> receiver (1-based).
+  double loss = 0.0;  // every link's, unless listed in `links`
+  LatencyConfig latency;
+  BurstConfig burst;
+  std::vector<LinkNetworkConfig> links;  // per-link values, each link once
+  // The values for sender -> receiver (1-based).
   double LossOn(int sender, int receiver) const;
+  LatencyConfig LatencyOn(int sender, int receiver) const;
+  BurstConfig BurstOn(int sender, int receiver) const;
+  // Some link may lose or delay a message: the network is counted in the
+  // outputs (`metrics.network`). False for the defaults, loss 0, latency 0
+  // and a burst chain with p = 0 and loss_good = 0.
+  bool Active() const;
 };
 
 struct FaultConfig {

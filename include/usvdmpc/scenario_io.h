@@ -40,6 +40,7 @@ inline constexpr int kMaxControlHorizon = 20;  // horizon.nc, lower.nc (compiled
 inline constexpr int kMaxLowerSubsteps = 100;
 inline constexpr int kMaxFaults = 1'000;
 inline constexpr int kMaxDetectorWindow = 1'000;
+inline constexpr int kMaxLatency = 1'000;  // network.latency, in steps
 // RK4 steps of the plant per lower-layer period (integrator_dt >=
 // dt / lower.substeps / this) and per trial, over every vessel.
 inline constexpr double kMaxIntegratorSubsteps = 100'000;
