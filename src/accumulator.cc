@@ -254,6 +254,13 @@ void CellAccumulator::Add(const TrialRecord& r) {
   if (m.separation.min_distance) min_separation_.Add(*m.separation.min_distance);
   steps_below_safety_.Add(m.separation.steps_below_safety);
   collision_trials_ += m.separation.collision() ? 1 : 0;
+  if (m.network) {
+    ++network_trials_;
+    messages_ += m.network->messages;
+    lost_ += m.network->lost;
+    delayed_ += m.network->delayed;
+    stale_ += m.network->stale;
+  }
   if (m.peak_formation_error) peak_.Add(*m.peak_formation_error);
   final_.Add(m.final_formation_error);
   rms_.Add(m.rms_formation_error);
@@ -311,6 +318,11 @@ void CellAccumulator::Merge(const CellAccumulator& o) {
   collision_trials_ += o.collision_trials_;
   min_separation_.Merge(o.min_separation_);
   steps_below_safety_.Merge(o.steps_below_safety_);
+  network_trials_ += o.network_trials_;
+  messages_ += o.messages_;
+  lost_ += o.lost_;
+  delayed_ += o.delayed_;
+  stale_ += o.stale_;
   for (auto [a, b] : {std::pair{&upper_, &o.upper_}, std::pair{&lower_, &o.lower_}}) {
     a->totals.solves += b->totals.solves;
     a->totals.iterations += b->totals.iterations;
@@ -344,7 +356,7 @@ json CellAccumulator::State() const {
   for (const Error& e : errors_) {
     errors.push_back({{"trial", e.trial}, {"status", e.status}, {"message", e.message}});
   }
-  return {{"counts",
+  json state = {{"counts",
            {{"completed", completed_},
             {"invalid", invalid_},
             {"failed", failed_},
@@ -387,6 +399,16 @@ json CellAccumulator::State() const {
             {"cpu_us", clocks_.cpu_us.ToString()},
             {"wall_us", clocks_.wall_us.ToString()}}},
           {"errors", errors}};
+  // Only cells with network conditions have it, so that other states read
+  // as they did before.
+  if (network_trials_ > 0) {
+    state["network"] = {{"trials", network_trials_},
+                        {"messages", messages_},
+                        {"lost", lost_},
+                        {"delayed", delayed_},
+                        {"stale", stale_}};
+  }
+  return state;
 }
 
 CellAccumulator CellAccumulator::FromState(const json& state,
@@ -436,6 +458,14 @@ CellAccumulator CellAccumulator::FromState(const json& state,
                               "separation.min_distance");
     a.steps_below_safety_ =
         r.Int(r.At(sep, "steps_below_safety", "separation"), "separation.steps_below_safety");
+  }
+  if (state.is_object() && state.contains("network")) {
+    const json& net = state["network"];
+    a.network_trials_ = r.Count(net, "trials", "network");
+    a.messages_ = r.Count(net, "messages", "network");
+    a.lost_ = r.Count(net, "lost", "network");
+    a.delayed_ = r.Count(net, "delayed", "network");
+    a.stale_ = r.Count(net, "stale", "network");
   }
   const json& solver = r.At(state, "solver", "");
   for (auto [layer, name] : {std::pair{&a.upper_, "upper"}, std::pair{&a.lower_, "lower"}}) {
@@ -532,6 +562,19 @@ json CellAccumulator::Statistics() const {
               {"cpu_time_us", cpu},
               {"solver", {{"upper", solver(upper_)}, {"lower", solver(lower_)}}},
               {"diverged", diverged_}};
+  if (network_trials_ > 0) {
+    // Rates per message handed to the channel (TrialMetrics::network).
+    const auto per_message = [&](long long k) {
+      return messages_ > 0 ? Number(static_cast<double>(k) / static_cast<double>(messages_)) : null;
+    };
+    out["network"] = {{"trials", network_trials_},
+                      {"messages", messages_},
+                      {"lost", lost_},
+                      {"lost_rate", per_message(lost_)},
+                      {"delayed", delayed_},
+                      {"delayed_rate", per_message(delayed_)},
+                      {"stale", stale_}};
+  }
   if (!errors_.empty()) {
     json errors = json::array();
     for (const Error& e : errors_) {

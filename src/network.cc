@@ -95,7 +95,12 @@ std::optional<Message> DeliverMessage(const Scenario& s,
 }
 
 Network::Network(const Scenario& scenario, uint64_t seed, uint64_t trial)
-    : s_(scenario), seed_(seed), trial_(trial), replay_store_(scenario.faults.size()) {}
+    : s_(scenario),
+      seed_(seed),
+      trial_(trial),
+      n_(scenario.num_vessels()),
+      replay_store_(scenario.faults.size()),
+      channels_(static_cast<size_t>(n_) * static_cast<size_t>(n_)) {}
 
 bool MessageLost(const NetworkConfig& network,
                  int sender,
@@ -105,18 +110,93 @@ bool MessageLost(const NetworkConfig& network,
                  uint64_t trial) {
   const double p = network.LossOn(sender, receiver);
   if (p <= 0.0) return false;
-  const uint64_t link = static_cast<uint64_t>(sender) << 16 | static_cast<uint64_t>(receiver);
-  Rng rng(seed, trial, StreamKind::kMessageLoss, link, static_cast<uint64_t>(t));
+  Rng rng(seed, trial, StreamKind::kMessageLoss, LinkKey(sender, receiver),
+          static_cast<uint64_t>(t));
   return rng.Uniform() < p;
 }
 
-std::optional<Message> Network::Deliver(int sender, int receiver, int t, const Message& genuine) {
+BurstChain::BurstChain(const BurstConfig& config, uint64_t seed, uint64_t trial, uint64_t link)
+    : c_(config), seed_(seed), trial_(trial), link_(link) {}
+
+bool BurstChain::BadAt(int t) {
+  if (t < step_) step_ = -1;  // start over from step 0
+  while (step_ < t) {
+    ++step_;
+    Rng rng(seed_, trial_, StreamKind::kBurstChain, link_, static_cast<uint64_t>(step_));
+    const double u = rng.Uniform();
+    if (step_ == 0) {
+      const double total = c_.p + c_.r;
+      bad_ = total > 0.0 && u < c_.p / total;
+    } else {
+      bad_ = bad_ ? !(u < c_.r) : u < c_.p;
+    }
+  }
+  return bad_;
+}
+
+bool BurstChain::Lost(int t) {
+  const double q = BadAt(t) ? c_.loss_bad : c_.loss_good;
+  if (q <= 0.0) return false;
+  if (q >= 1.0) return true;
+  Rng rng(seed_, trial_, StreamKind::kBurstLoss, link_, static_cast<uint64_t>(t));
+  return rng.Uniform() < q;
+}
+
+int LatencyDraw(const LatencyConfig& latency, uint64_t seed, uint64_t trial, uint64_t link, int t) {
+  if (latency.max <= latency.min) return latency.min;
+  Rng rng(seed, trial, StreamKind::kLatency, link, static_cast<uint64_t>(t));
+  return static_cast<int>(rng.UniformInt(latency.min, latency.max));
+}
+
+Network::Channel& Network::ChannelOf(int sender, int receiver) {
+  Channel& c = channels_[static_cast<size_t>(sender - 1) * n_ + (receiver - 1)];
+  if (!c.ready) {
+    c.ready = true;
+    c.latency = s_.network.LatencyOn(sender, receiver);
+    const BurstConfig burst = s_.network.BurstOn(sender, receiver);
+    c.bursts = !burst.off();
+    if (c.bursts) c.burst = BurstChain(burst, seed_, trial_, LinkKey(sender, receiver));
+  }
+  return c;
+}
+
+int Network::FirstDue(int sender, int receiver) const {
+  return s_.network.LatencyOn(sender, receiver).min;
+}
+
+void Network::Send(int sender, int receiver, int t, const Message& genuine) {
   // The faults first, so that what a replay records does not depend on the
-  // channel; then the channel loses the message, corrupted or not.
+  // channel; then the channel loses the message, corrupted or not, or
+  // delays it.
   std::optional<Message> m =
       DeliverMessage(s_, sender, receiver, t, genuine, seed_, trial_, &replay_store_);
-  if (m && MessageLost(s_.network, sender, receiver, t, seed_, trial_)) return std::nullopt;
-  return m;
+  if (!m) return;
+  Channel& c = ChannelOf(sender, receiver);
+  ++counts_.messages;
+  if (MessageLost(s_.network, sender, receiver, t, seed_, trial_) ||
+      (c.bursts && c.burst.Lost(t))) {
+    ++counts_.lost;
+    return;
+  }
+  const int delay = LatencyDraw(c.latency, seed_, trial_, LinkKey(sender, receiver), t);
+  if (delay > 0) ++counts_.delayed;
+  c.in_flight.push_back({t + delay, std::move(*m)});
+}
+
+const std::vector<Message>& Network::Arrive(int sender, int receiver, int t) {
+  Channel& c = ChannelOf(sender, receiver);
+  c.arrived.clear();
+  size_t kept = 0;
+  for (size_t k = 0; k < c.in_flight.size(); ++k) {
+    if (c.in_flight[k].arrival <= t) {
+      c.arrived.push_back(std::move(c.in_flight[k].message));
+    } else {
+      if (kept != k) c.in_flight[kept] = std::move(c.in_flight[k]);
+      ++kept;
+    }
+  }
+  c.in_flight.resize(kept);
+  return c.arrived;
 }
 
 }  // namespace usvdmpc

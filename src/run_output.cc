@@ -111,7 +111,7 @@ json TrialMetricsJson(const TrialMetrics& m) {
                           {"length", Optional(x.length)},
                           {"peak_formation_error", Number(x.peak_formation_error)}});
   }
-  return {{"converged_step", Optional(m.converged_step)},
+  json out = {{"converged_step", Optional(m.converged_step)},
           {"final_formation_error", Number(m.final_formation_error)},
           {"peak_formation_error", m.peak_formation_error ? Number(*m.peak_formation_error)
                                                           : json(nullptr)},
@@ -127,6 +127,13 @@ json TrialMetricsJson(const TrialMetrics& m) {
           {"faults", faults},
           {"scores", ScoresJson(m.scores)},
           {"separation", SeparationJson(m.separation)}};
+  if (m.network) {
+    out["network"] = {{"messages", m.network->messages},
+                      {"lost", m.network->lost},
+                      {"delayed", m.network->delayed},
+                      {"stale", m.network->stale}};
+  }
+  return out;
 }
 
 json SeparationJson(const SeparationMetrics& s) {
@@ -157,7 +164,10 @@ json RunToJson(const Scenario& scenario, const TrialOptions& options, const Tria
       lower_output.push_back(Vec(tr.lower_output[t]));
       json step = json::array();
       for (const ResidualRecord& rr : tr.residuals[t]) {
-        step.push_back({{"sender", rr.sender}, {"r", Number(rr.r)}});
+        json entry = {{"sender", rr.sender}, {"r", Number(rr.r)}};
+        // A late message (network latency) says when it was sent.
+        if (rr.sent_step != static_cast<int>(t)) entry["sent_step"] = rr.sent_step;
+        step.push_back(entry);
       }
       residuals.push_back(step);
     }

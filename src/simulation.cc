@@ -76,6 +76,7 @@ struct FleetSimulation::Impl {
   std::vector<Eigen::Vector2d> positions;  // scratch of RecordErrors
   // What each vessel measures of itself at the start of the step.
   std::vector<Eigen::Vector3d> measured_pose, measured_nu;
+  long long stale_messages = 0;  // arrived overtaken by a later-sent message
 
   Impl(const Scenario& scenario, const TrialOptions& opts, TrialWorkspace* ws)
       : s(scenario),
@@ -161,10 +162,25 @@ struct FleetSimulation::Impl {
         const InLink& link = receiver.links()[l];
         if (link.failed) continue;
         const int sender = link.sender;
-        const std::optional<Message> m =
-            network.Deliver(sender + 1, i + 1, t, fleet[sender].outbox());
-        const std::optional<double> r = receiver.Receive(t, l, m, &result.events);
-        if (r && residuals) (*residuals)[i].push_back({sender + 1, *r});
+        network.Send(sender + 1, i + 1, t, fleet[sender].outbox());
+        // What arrives now, in send order: each message sent after the last
+        // accepted one is verified against the prediction for its own send
+        // step; one overtaken by a later-sent message is discarded unheard.
+        // A step with nothing new is a missing message once one can be due.
+        bool heard = false;
+        for (const Message& m : network.Arrive(sender + 1, i + 1, t)) {
+          if (receiver.links()[l].failed) break;
+          if (!receiver.IsNewer(l, m)) {
+            ++stale_messages;
+            continue;
+          }
+          heard = true;
+          const std::optional<double> r = receiver.Receive(t, l, m, &result.events);
+          if (r && residuals) (*residuals)[i].push_back({sender + 1, *r, m.sent_step});
+        }
+        if (!heard && !receiver.links()[l].failed && t >= network.FirstDue(sender + 1, i + 1)) {
+          receiver.Receive(t, l, std::nullopt, &result.events);
+        }
       }
       receiver.SwitchIfNeeded(t, &result.events);
     }
@@ -315,6 +331,10 @@ struct FleetSimulation::Impl {
       for (int i = 0; i < n; ++i) outcome.vessels_on_fallback += solved[i][0] && solved[i][1] ? 0 : 1;
     }
     result.metrics = ComputeTrialMetrics(s, outcome);
+    if (s.network.Active()) {
+      result.metrics.network = network.counts();
+      result.metrics.network->stale = stale_messages;
+    }
     return std::move(result);
   }
 };

@@ -620,6 +620,25 @@ TrialMetrics TrialMetricsFromJson(const json& m, const std::string& source) {
     if (!below || *below < 0) fail("separation.steps_below_safety", "expected an integer >= 0");
     out.separation.steps_below_safety = *below;
   }
+  // The network's counts are there only for scenarios with network
+  // conditions.
+  if (m.contains("network")) {
+    const json& net = m["network"];
+    if (!net.is_object()) fail("network", "expected an object");
+    const auto count = [&](const char* key) {
+      const json& x = get(net, key, "network.");
+      if (!x.is_number_integer() || x.get<long long>() < 0) {
+        fail(std::string("network.") + key, "expected an integer >= 0");
+      }
+      return x.get<long long>();
+    };
+    NetworkCounts c;
+    c.messages = count("messages");
+    c.lost = count("lost");
+    c.delayed = count("delayed");
+    c.stale = count("stale");
+    out.network = c;
+  }
   return out;
 }
 

@@ -213,9 +213,10 @@ std::optional<double> VesselController::Receive(int t,
     }
     return std::nullopt;
   }
-  // r_ij(t) = |pos(z_j(t)) - pos(z~_j^a(0|t))|, the reported pose against
-  // what j's last accepted message predicted for t.
-  const Eigen::Vector3d predicted = PredictedPose(l.last, t);
+  // r_ij(s) = |pos(z_j(s)) - pos(z~_j^a(0|s))|, the reported pose against
+  // what j's last accepted message predicted for the step s the message was
+  // sent at: s = t without latency, earlier for a late message.
+  const Eigen::Vector3d predicted = PredictedPose(l.last, m->sent_step);
   const double residual = config.residual == ResidualComponents::kY
                               ? std::abs(m->pose.y() - predicted.y())
                               : (m->pose.head<2>() - predicted.head<2>()).norm();
@@ -226,6 +227,10 @@ std::optional<double> VesselController::Receive(int t,
   l.last = *m;
   l.missing = 0;
   return residual;
+}
+
+bool VesselController::IsNewer(size_t link, const Message& m) const {
+  return m.sent_step > links_[link].last.sent_step;
 }
 
 bool VesselController::HasHealthySender() const {

@@ -118,6 +118,9 @@ class CellAccumulator {
   long long collision_trials_ = 0;
   LogHistogram min_separation_{kLengthScale};
   IntHistogram steps_below_safety_;
+  // The network's channel (TrialMetrics::network), summed over the trials
+  // that had network conditions.
+  long long network_trials_ = 0, messages_ = 0, lost_ = 0, delayed_ = 0, stale_ = 0;
   Layer upper_, lower_;
   Clocks clocks_;
   std::vector<Error> errors_;  // the lowest trial indices, at most kErrorsKept

@@ -120,6 +120,15 @@ struct SeparationMetrics {
 SeparationMetrics ComputeSeparation(const std::vector<PairSeparation>& per_step,
                                     double safety_distance);
 
+// What the network's channel did to the messages of a trial (SPEC §15
+// `network`; `metrics.network`).
+struct NetworkCounts {
+  long long messages = 0;  // handed to the channel: sent on a link not declared failed and not dropped by a fault
+  long long lost = 0;      // of them, lost by `loss` or `burst`
+  long long delayed = 0;   // of them, delivered with a delay of at least one step
+  long long stale = 0;     // arrived after a later-sent one was accepted: discarded unverified
+};
+
 struct TrialMetrics {
   std::optional<int> converged_step;  // first step in band; null if none
   double final_formation_error = 0.0;
@@ -135,6 +144,8 @@ struct TrialMetrics {
   RobustnessScores scores;
   // Absent (default) in lines written before collisions were measured.
   SeparationMetrics separation;
+  // Only when the scenario has network conditions (NetworkConfig::Active).
+  std::optional<NetworkCounts> network;
 
   // The longest closed excursion, 0 when none; unrecovered() says whether
   // one is still open.

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include "usvdmpc/metrics.h"
 #include "usvdmpc/scenario.h"
 
 namespace usvdmpc {
@@ -64,20 +65,80 @@ bool MessageLost(const NetworkConfig& network,
                  uint64_t seed,
                  uint64_t trial);
 
-// The network of one trial: delivers each sender's message to each receiver
-// through the scenario's link and vessel faults (DeliverMessage), keeping
-// what a replay fault recorded, and then loses it (MessageLost).
+// The key of link sender -> receiver (1-based) in the counter-based streams.
+inline uint64_t LinkKey(int sender, int receiver) {
+  return static_cast<uint64_t>(sender) << 16 | static_cast<uint64_t>(receiver);
+}
+
+// The Gilbert-Elliott chain of one link (SPEC §15 `network.burst`): its state
+// at step t comes from the state at t - 1 and the uniform draw of the stream
+// (seed, trial, burst chain, link, t); the state at step 0 from the
+// stationary law, P(bad) = p / (p + r). It is advanced over every step,
+// whether or not a message is sent, so the state at t depends on (seed,
+// trial, link, t) alone. Whether the message of step t is lost is a draw
+// from (seed, trial, burst loss, link, t) at the loss probability of that
+// state (never drawn at probability 0 or 1).
+class BurstChain {
+ public:
+  BurstChain() = default;
+  BurstChain(const BurstConfig& config, uint64_t seed, uint64_t trial, uint64_t link);
+  // The state at step t >= 0 (fastest when t does not decrease).
+  bool BadAt(int t);
+  bool Lost(int t);
+
+ private:
+  BurstConfig c_;
+  uint64_t seed_ = 0, trial_ = 0, link_ = 0;
+  int step_ = -1;  // the step `bad_` is the state of; -1: none yet
+  bool bad_ = false;
+};
+
+// The delay in steps of the message sent at step t on a link: the
+// latency's min when min = max, else a uniform integer draw on [min, max]
+// from the stream (seed, trial, latency, link, t).
+int LatencyDraw(const LatencyConfig& latency, uint64_t seed, uint64_t trial, uint64_t link, int t);
+
+// The network of one trial. A message sent at step t on a link goes through
+// the scenario's link and vessel faults first (DeliverMessage, as sent: a
+// fault window is of send steps, and what a replay records does not depend
+// on the channel), then the channel may lose it (MessageLost, then the
+// link's BurstChain), and what is left arrives at step t + d (LatencyDraw).
 class Network {
  public:
   Network(const Scenario& scenario, uint64_t seed, uint64_t trial);
-  // The message sent at step t on sender -> receiver (1-based), as it
-  // arrives; nullopt when it is dropped or lost.
-  std::optional<Message> Deliver(int sender, int receiver, int t, const Message& genuine);
+  // Hands the genuine message of step t on sender -> receiver (1-based) to
+  // the channel.
+  void Send(int sender, int receiver, int t, const Message& genuine);
+  // The messages on sender -> receiver that arrive by step t and have not
+  // arrived before, in the order they were sent; valid until the next call
+  // for that link.
+  const std::vector<Message>& Arrive(int sender, int receiver, int t);
+  // The first step at which a message can arrive on the link: its least
+  // latency. Before it nothing is due, so nothing is missing.
+  int FirstDue(int sender, int receiver) const;
+  const NetworkCounts& counts() const { return counts_; }
 
  private:
+  struct InFlight {
+    int arrival = 0;
+    Message message;
+  };
+  struct Channel {
+    bool ready = false;
+    LatencyConfig latency;
+    bool bursts = false;
+    BurstChain burst;
+    std::vector<InFlight> in_flight;  // in send order
+    std::vector<Message> arrived;
+  };
+  Channel& ChannelOf(int sender, int receiver);
+
   const Scenario& s_;
   uint64_t seed_, trial_;
+  int n_ = 0;
   std::vector<std::optional<Message>> replay_store_;
+  std::vector<Channel> channels_;  // n x n, by (sender - 1) n + receiver - 1
+  NetworkCounts counts_;
 };
 
 }  // namespace usvdmpc

@@ -26,6 +26,9 @@ enum class StreamKind : uint64_t {
   kSensing = 4,       // (vessel, step): the pose and velocity measured at a step
   kLowerSensing = 5,  // (vessel, step << 32 | period): the lower layer's velocity
   kMessageLoss = 6,   // (link, step): whether a message is lost
+  kLatency = 7,       // (link, step): the delay of the message sent at a step
+  kBurstChain = 8,    // (link, step): the Gilbert-Elliott state at a step
+  kBurstLoss = 9,     // (link, step): whether the chain loses the message of a step
 };
 
 // xoshiro256** seeded from a mixed key.

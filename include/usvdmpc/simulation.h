@@ -46,6 +46,7 @@ struct TrialOptions {
 struct ResidualRecord {
   int sender = 0;  // 1-based
   double r = 0.0;
+  int sent_step = -1;  // the step the verified message was sent at (the step itself without latency)
 };
 
 // Per-step record of one vessel (SPEC §13 `vessels[]`).

@@ -94,12 +94,18 @@ class VesselController {
                                  UpperLayerSolver* solver,
                                  const UpperObserver* observer,
                                  InjectedFault inject = InjectedFault::kNone);
-  // Step 6: a message from links()[link] sent at t (nullopt: nothing
-  // arrived). Returns the residual it was verified with, if one was computed.
+  // Step 6: a message from links()[link] that arrives at t (nullopt: nothing
+  // new arrived), verified against what the last accepted message predicted
+  // for the message's sent_step (t without latency). Returns the residual it
+  // was verified with, if one was computed.
   std::optional<double> Receive(int t,
                                 size_t link,
                                 const std::optional<Message>& message,
                                 EventLog* events);
+  // True when m was sent after the last message accepted on links()[link]:
+  // only such a message is verified; an older one, overtaken by a later-sent
+  // one, is discarded unverified (network latency).
+  bool IsNewer(size_t link, const Message& m) const;
   // After every message of step t: a follower without a healthy active
   // sender activates its next healthy backup, or is isolated.
   void SwitchIfNeeded(int t, EventLog* events);
