@@ -47,6 +47,23 @@ run run_no_pv "$cli" run "$src/experiments/paper_faults.json" --set steps=35 --s
 run run_dynamic "$cli" run "$src/experiments/paper.json" --set steps=20 --set plant=dynamic \
   --set 'faults=[{"type": "compromised", "agent": 2, "start": 8, "end": 14, "magnitude": 0.8}]' \
   --out "$tmp/dynamic.json" --quiet
+# Network conditions: latency with jitter, Bernoulli and burst loss (metrics.network,
+# residuals with sent_step, the resolved network keys).
+run run_network "$cli" run "$src/experiments/paper_faults.json" --set steps=25 \
+  --set 'network.latency={"min": 0, "max": 2}' --set network.loss=0.05 \
+  --set 'network.links=[{"link": [2, 4], "burst": {"p": 0.2, "r": 0.5}}]' --set pv.drop_timeout=3 \
+  --out "$tmp/network.json" --quiet
+cat > "$tmp/network_sweep.json" << 'EOF'
+{
+  "name": "network",
+  "scenario": {"name": "network", "steps": 20},
+  "seed": 4,
+  "trials": 3,
+  "grid": {"network.latency.fixed": [0, 1], "network.burst.p": [0, 0.1]}
+}
+EOF
+run sweep_network "$cli" sweep "$tmp/network_sweep.json" --out "$tmp/network_summary.json" \
+  --trials-out "$tmp/network_trials.jsonl" --threads 2 --no-progress
 
 # A small sweep whose independent start/end draws make some trials invalid (status "invalid",
 # metrics null, the cell's errors[]).
@@ -84,7 +101,8 @@ run sweep_detectors "$cli" sweep "$tmp/detectors.json" --out "$tmp/detectors_sum
   --trials-out "$tmp/detectors_trials.jsonl" --threads 2 --no-progress
 
 docs=("$tmp/paper.json" "$tmp/faults_no_pv.json" "$tmp/dynamic.json" "$tmp/small_summary.json"
-      "$tmp/small_trials.jsonl" "$tmp/detectors_summary.json" "$tmp/detectors_trials.jsonl")
+      "$tmp/small_trials.jsonl" "$tmp/detectors_summary.json" "$tmp/detectors_trials.jsonl"
+      "$tmp/network.json" "$tmp/network_summary.json" "$tmp/network_trials.jsonl")
 for f in "${docs[@]}"; do
   if [[ -s $f ]]; then
     run "valid_$(basename "$f")" "$py" "$validate" "$f"
@@ -93,7 +111,7 @@ for f in "${docs[@]}"; do
   fi
 done
 # Every trials line was checked, one by one.
-for f in "$tmp/small_trials.jsonl" "$tmp/detectors_trials.jsonl"; do
+for f in "$tmp/small_trials.jsonl" "$tmp/detectors_trials.jsonl" "$tmp/network_trials.jsonl"; do
   lines=$(grep -c . "$f" 2> /dev/null)
   if grep -q ": $lines valid usvdmpc.trial/2 lines" "$tmp/valid_$(basename "$f").stdout" 2> /dev/null; then
     pass
@@ -169,6 +187,19 @@ if [[ -s $tmp/faults_no_pv.json && -s $tmp/detectors_summary.json && -s $tmp/sma
   mutate run_extra_metric "$run_doc" 'doc["metrics"]["detected"] = True' "metrics"
   mutate summary_extra_cell_key "$summary" 'doc["cells"][0]["success_rate"] = 0.5' "cells[0]"
   mutate summary_old_schema "$summary" 'doc["schema"] = "usvdmpc.summary/1"' "schema 'usvdmpc.summary/1'"
+  # The network's counts and keys.
+  if [[ -s $tmp/network.json && -s $tmp/network_summary.json ]]; then
+    if "$py" -c 'import json, sys; d = json.load(open(sys.argv[1])); sys.exit(0 if "network" in d["metrics"] and any("sent_step" in r for v in d["vessels"] for s in v["residuals"] for r in s) else 1)' "$tmp/network.json"; then
+      pass
+    else
+      fail "the network run has no metrics.network or no late residual"
+    fi
+    mutate run_network_extra "$tmp/network.json" 'doc["metrics"]["network"]["dropped"] = 1' "metrics.network"
+    mutate run_latency_negative "$tmp/network.json" 'doc["scenario"]["network"]["latency"]["min"] = -1' \
+      "scenario.network.latency.min"
+    mutate summary_network_rate "$tmp/network_summary.json" \
+      'c = [c for c in doc["cells"] if "network" in c][0]; c["network"]["lost_rate"] = 2' "cells["
+  fi
   # The unmutated copies still pass (the mutation, not the copying, fails them).
   "$py" -c 'import json, sys; json.dump(json.load(open(sys.argv[1])), open(sys.argv[2], "w"))' \
     "$run_doc" "$tmp/copy.json"
