@@ -13,6 +13,9 @@
 #include "usvdmpc/network.h"
 #include "usvdmpc/scenario_io.h"
 #include "usvdmpc/simulation.h"
+#include "usvdmpc/summary.h"
+#include "usvdmpc/sweep.h"
+#include "usvdmpc/sweep_runner.h"
 
 namespace usvdmpc {
 namespace {
@@ -415,6 +418,48 @@ TEST(NetworkConditionsTrialTest, TheSameSeedGivesTheSameTrial) {
   EXPECT_TRUE(a.metrics.network->lost != c.metrics.network->lost ||
               a.metrics.network->delayed != c.metrics.network->delayed ||
               a.formation_error != c.formation_error);
+}
+
+TEST(NetworkConditionsSweepTest, TheSummaryIsTheSameForAnyThreadCountAndOrder) {
+  // Loss, bursts and jitter in every cell; the summary (meta and times
+  // aside) and each cell's network counts do not depend on how the trials
+  // were scheduled.
+  const SweepSpec spec = SweepFromJson(nlohmann::ordered_json::parse(R"({
+    "scenario": {"steps": 20, "pv": {"drop_timeout": 3}}, "seed": 77, "trials": 4,
+    "grid": {"network.latency": [{"fixed": 1}, {"min": 0, "max": 2}],
+             "network.burst.p": [0.0, 0.2], "network.loss": [0.05]}})"),
+                                       "network_sweep.json", USVDMPC_SOURCE_DIR "/experiments");
+  ValidateSweep(spec);
+  const auto summary = [&](SweepRunOptions options) {
+    const SweepResult r = RunSweep(spec, options);
+    SweepRunInfo info;
+    info.threads = r.threads;
+    info.trials_run = r.trials_run;
+    info.complete = r.complete;
+    nlohmann::json out = SweepSummaryJson(spec, r.accumulators, r.stopped_by_rule, info);
+    out.erase("meta");
+    for (nlohmann::json& cell : out["cells"]) {
+      cell.erase("solve_time_us");
+      cell.erase("cpu_time_us");
+      for (const char* layer : {"upper", "lower"}) cell["state"]["solver"][layer].erase("wall_us");
+      cell["state"].erase("timing");
+    }
+    return out;
+  };
+  SweepRunOptions one, two, reversed;
+  one.threads = 1;
+  two.threads = 2;
+  reversed.threads = 2;
+  for (long long i = TotalTrials(spec); i-- > 0;) reversed.only.push_back(i);
+  const nlohmann::json s1 = summary(one);
+  EXPECT_EQ(s1.dump(), summary(two).dump());
+  EXPECT_EQ(s1.dump(), summary(reversed).dump());
+  ASSERT_EQ(s1["cells"].size(), 4u);
+  for (const nlohmann::json& cell : s1["cells"]) {
+    ASSERT_TRUE(cell.contains("network")) << cell["params"].dump();
+    EXPECT_EQ(cell["network"]["trials"], 4);
+    EXPECT_GT(cell["network"]["lost"].get<long long>(), 0);
+  }
 }
 
 // ---------------------------------------------------------------------------
