@@ -299,6 +299,28 @@ TEST(NetworkConditionsTrialTest, TheUpperLayerAlignsADelayedTrajectoryByItsSendS
   EXPECT_GT(checked, 0);
 }
 
+TEST(NetworkConditionsTrialTest, APerLinkLatencyDelaysThatLinkAlone) {
+  // 2 -> 4 three steps late, every other link on time: vessel 4 hears 5 at
+  // once and 2 from step 3 on, with nothing counted missing before.
+  const Scenario s = Paper({{"network", {{"links", {{{"link", {2, 4}},
+                                                     {"latency", {{"fixed", 3}}}}}}}}});
+  const TrialResult r = RunTrialOf(s);
+  EXPECT_EQ(Declarations(r), 0);
+  const VesselTrace& v4 = r.vessels[3];
+  for (size_t t = 0; t < v4.residuals.size(); ++t) {
+    std::map<int, int> sent;
+    for (const ResidualRecord& rr : v4.residuals[t]) sent[rr.sender] = rr.sent_step;
+    EXPECT_EQ(sent.at(5), static_cast<int>(t)) << t;
+    if (t < 3) {
+      EXPECT_EQ(sent.count(2), 0u) << t;
+    } else {
+      EXPECT_EQ(sent.at(2), static_cast<int>(t) - 3) << t;
+    }
+  }
+  ASSERT_TRUE(r.metrics.network.has_value());
+  EXPECT_EQ(r.metrics.network->delayed, 30);  // 2 -> 4's 30 messages
+}
+
 TEST(NetworkConditionsTrialTest, ALateFaultyMessageIsCaughtWhenItArrives) {
   // The paper's 2 -> 4 bias from step 17, latency 3: the first corrupted
   // message arrives at 20 and is verified against the prediction for 17,
