@@ -2,6 +2,7 @@
 // message at the link's probability, from the trial's stream; a lost message
 // never reaches its receiver, so it is never verified, not even a corrupted
 // one; loss 0 changes nothing.
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -14,10 +15,17 @@
 namespace usvdmpc {
 namespace {
 
+LinkNetworkConfig LossOnLink(std::array<int, 2> link, double loss) {
+  LinkNetworkConfig l;
+  l.link = link;
+  l.loss = loss;
+  return l;
+}
+
 TEST(MessageLostTest, ProbabilitiesZeroAndOneAndTheRateBetween) {
   NetworkConfig network;
   network.loss = 0.25;
-  network.links = {{{2, 4}, 1.0}, {{1, 3}, 0.0}};
+  network.links = {LossOnLink({2, 4}, 1.0), LossOnLink({1, 3}, 0.0)};
   int lost = 0;
   const int n = 20000;
   for (int t = 0; t < n; ++t) {
