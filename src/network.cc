@@ -178,9 +178,11 @@ void Network::Send(int sender, int receiver, int t, const Message& genuine) {
     ++counts_.lost;
     return;
   }
-  const int delay = LatencyDraw(c.latency, seed_, trial_, LinkKey(sender, receiver), t);
-  if (delay > 0) ++counts_.delayed;
-  c.in_flight.push_back({t + delay, std::move(*m)});
+  int arrival = t + LatencyDraw(c.latency, seed_, trial_, LinkKey(sender, receiver), t);
+  if (s_.network.out_of_order == OutOfOrder::kHold) arrival = std::max(arrival, c.last_arrival);
+  c.last_arrival = arrival;
+  if (arrival > t) ++counts_.delayed;
+  c.in_flight.push_back({arrival, std::move(*m)});
 }
 
 const std::vector<Message>& Network::Arrive(int sender, int receiver, int t) {

@@ -69,6 +69,16 @@ const char* ToString(ResidualComponents r) {
   return "unknown";
 }
 
+const char* ToString(OutOfOrder o) {
+  switch (o) {
+    case OutOfOrder::kDiscard:
+      return "discard";
+    case OutOfOrder::kHold:
+      return "hold";
+  }
+  return "unknown";
+}
+
 const char* ToString(DetectorKind d) {
   switch (d) {
     case DetectorKind::kThreshold:

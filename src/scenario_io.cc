@@ -180,6 +180,7 @@ class ScenarioParser {
                                                                 ResidualComponents::kY};
   static constexpr std::array<DetectorKind, 3> kDetectors{
       DetectorKind::kThreshold, DetectorKind::kCusum, DetectorKind::kWindow};
+  static constexpr std::array<OutOfOrder, 2> kOutOfOrder{OutOfOrder::kDiscard, OutOfOrder::kHold};
   static constexpr std::array<FaultType, 7> kFaultTypes{
       FaultType::kBias, FaultType::kRamp,     FaultType::kNoise,      FaultType::kReplay,
       FaultType::kDrop, FaultType::kActuator, FaultType::kCompromised};
@@ -792,9 +793,12 @@ class ScenarioParser {
   }
 
   void ParseNetwork(const json& v, Scenario* s) const {
-    CheckKeys(v, "network", {"loss", "latency", "burst", "links"});
+    CheckKeys(v, "network", {"loss", "latency", "burst", "out_of_order", "links"});
     NetworkConfig& c = s->network;
     if (const json* x = Find(v, "loss")) c.loss = Probability(*x, "network.loss");
+    if (const json* x = Find(v, "out_of_order")) {
+      c.out_of_order = Enum(*x, "network.out_of_order", kOutOfOrder);
+    }
     if (const json* x = Find(v, "latency")) c.latency = ParseLatency(*x, "network.latency");
     if (const json* x = Find(v, "burst")) c.burst = ParseBurst(*x, "network.burst");
     if (const json* x = Find(v, "links")) {
@@ -1439,6 +1443,7 @@ const json& ScenarioDefaults() {
     // Written by ScenarioToJson only when set; `fixed` is min = max.
     d["network"]["latency"] = {{"fixed", nullptr}, {"min", 0}, {"max", 0}};
     d["network"]["burst"] = {{"p", 0.0}, {"r", 1.0}, {"loss_good", 0.0}, {"loss_bad", 1.0}};
+    d["network"]["out_of_order"] = ToString(OutOfOrder::kDiscard);
     return d;
   }();
   return defaults;
@@ -1653,6 +1658,9 @@ json ScenarioToJson(const Scenario& s) {
     doc["network"]["latency"] = latency_json(s.network.latency);
   }
   if (!(s.network.burst == BurstConfig{})) doc["network"]["burst"] = burst_json(s.network.burst);
+  if (s.network.out_of_order != OutOfOrder::kDiscard) {
+    doc["network"]["out_of_order"] = ToString(s.network.out_of_order);
+  }
   json faults = json::array();
   for (const FaultConfig& f : s.faults) {
     json fault = {{"type", ToString(f.type)},

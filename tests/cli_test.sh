@@ -70,6 +70,8 @@ expect_bad burst_p "paper.json: network.burst.p" "$src/experiments/paper.json" \
   --set network.burst.p=1.5
 expect_bad burst_unknown "network.burst.q" "$src/experiments/paper.json" \
   --set network.burst.q=0.5
+expect_bad out_of_order "paper.json: network.out_of_order" "$src/experiments/paper.json" \
+  --set 'network.out_of_order="later"'
 expect_bad link_latency "paper.json: network.links[0].latency.min" \
   "$src/experiments/paper.json" --set 'network.links=[{"link": [2, 4], "latency": {"min": -1}}]'
 

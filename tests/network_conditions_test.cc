@@ -381,6 +381,47 @@ TEST(NetworkConditionsTrialTest, RandomLatencyIsAppliedInSendOrderAndOldMessages
   EXPECT_EQ(Declarations(r), 0);
 }
 
+TEST(NetworkConditionsTrialTest, HoldingOutOfOrderMessagesLeavesNoGapToTakeForAnAttack) {
+  // Jitter 0-2 with a drop timeout of 3: discarding overtaken messages
+  // leaves gaps in the accepted sequence, and early in the trial the
+  // message after a gap is off the older prediction by more than sigma;
+  // holding them keeps every message, each verified against its
+  // predecessor, so every residual is ~0.
+  const nlohmann::json jitter = {{"min", 0}, {"max", 2}};
+  int discard_declared = 0;
+  for (uint64_t seed = 0; seed < 5; ++seed) {
+    const TrialResult discard = RunTrialOf(
+        Paper({{"pv", {{"drop_timeout", 3}}}, {"network", {{"latency", jitter}}}}), seed);
+    discard_declared += Declarations(discard);
+    const TrialResult hold = RunTrialOf(
+        Paper({{"pv", {{"drop_timeout", 3}}},
+               {"network", {{"latency", jitter}, {"out_of_order", "hold"}}}}),
+        seed);
+    EXPECT_EQ(Declarations(hold), 0) << seed;
+    ASSERT_TRUE(hold.metrics.network.has_value());
+    EXPECT_EQ(hold.metrics.network->stale, 0);
+    double max_r = 0.0;
+    for (const VesselTrace& v : hold.vessels) {
+      std::map<int, int> last;
+      for (const auto& step : v.residuals) {
+        for (const ResidualRecord& rr : step) {
+          max_r = std::max(max_r, rr.r);
+          if (last.count(rr.sender)) {
+            EXPECT_EQ(rr.sent_step, last[rr.sender] + 1);  // every message, in order
+          }
+          last[rr.sender] = rr.sent_step;
+        }
+      }
+    }
+    EXPECT_LT(max_r, 1e-9) << seed;
+  }
+  EXPECT_GT(discard_declared, 0);
+}
+
+TEST(NetworkConditionsTrialTest, HoldWithoutLatencyChangesNothing) {
+  ExpectSameTrial(RunTrialOf(Paper({})), RunTrialOf(Paper({{"network", {{"out_of_order", "hold"}}}})));
+}
+
 TEST(NetworkConditionsTrialTest, JitterBeyondTheDropTimeoutIsTakenForADrop) {
   // With latency 0-2 a link can go two steps without a new message; the
   // paper's timeout of 1 declares it failed (a null residual), a timeout of
@@ -536,6 +577,8 @@ TEST(NetworkConditionsKeysTest, BadValuesAreNamedByTheirPath) {
       {{{"links", {{{"link", {2, 4}}, {"burst", {{"p", 2}}}}}}}, "network.links[0].burst.p"},
       {{{"links", {{{"link", {2, 4}}}}}}, "network.links[0].loss"},
       {{{"jitter", 1}}, "network.jitter"},
+      {{{"out_of_order", "keep"}}, "network.out_of_order"},
+      {{{"out_of_order", 1}}, "network.out_of_order"},
   };
   for (const auto& [network, path] : cases) {
     try {
@@ -553,7 +596,7 @@ TEST(NetworkConditionsKeysTest, EveryKeyIsASweepPath) {
        {"network.latency", "network.latency.fixed", "network.latency.min", "network.latency.max",
         "network.burst", "network.burst.p", "network.burst.r", "network.burst.loss_good",
         "network.burst.loss_bad", "network.links[0].latency.fixed", "network.links[2].burst.r",
-        "network.links[0].loss"}) {
+        "network.links[0].loss", "network.out_of_order"}) {
     EXPECT_TRUE(IsValidScenarioPath(path, &why)) << path << ": " << why;
   }
   for (const char* path : {"network.latency.mean", "network.burst.q", "network.links[0].jitter"}) {

@@ -132,11 +132,12 @@ TEST(ScenarioFromJsonTest, DefaultsRoundTrip) {
   EXPECT_EQ(ScenarioToJson(again), resolved);
   // Every key of the defaults is present in the resolved form, and vice
   // versa, but the generators' keys: a resolved document lists the offsets,
-  // edges and poses they make, and the network's latency and burst, written
-  // only when set (so that documents without them read as before).
+  // edges and poses they make, and the network's latency, burst and
+  // out_of_order, written only when set (so that documents without them
+  // read as before).
   EXPECT_EQ(resolved.size(), ScenarioDefaults().size());
   const std::map<std::string, size_t> generators = {
-      {"formation", 3}, {"initial", 1}, {"topology", 1}, {"network", 2}};
+      {"formation", 3}, {"initial", 1}, {"topology", 1}, {"network", 3}};
   for (const auto& item : ScenarioDefaults().items()) {
     ASSERT_TRUE(resolved.contains(item.key())) << item.key();
     if (item.value().is_object()) {

@@ -102,7 +102,9 @@ int LatencyDraw(const LatencyConfig& latency, uint64_t seed, uint64_t trial, uin
 // the scenario's link and vessel faults first (DeliverMessage, as sent: a
 // fault window is of send steps, and what a replay records does not depend
 // on the channel), then the channel may lose it (MessageLost, then the
-// link's BurstChain), and what is left arrives at step t + d (LatencyDraw).
+// link's BurstChain), and what is left arrives at step t + d (LatencyDraw),
+// or, with `network.out_of_order: "hold"`, not before the messages sent
+// before it on the link: at max(t + d, the previous message's arrival).
 class Network {
  public:
   Network(const Scenario& scenario, uint64_t seed, uint64_t trial);
@@ -129,6 +131,7 @@ class Network {
     bool bursts = false;
     BurstChain burst;
     std::vector<InFlight> in_flight;  // in send order
+    int last_arrival = 0;             // of the last message sent (`hold` keeps arrivals in order)
     std::vector<Message> arrived;
   };
   Channel& ChannelOf(int sender, int receiver);

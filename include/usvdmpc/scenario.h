@@ -21,6 +21,10 @@ enum class InputReference { kSteadyState, kClipped, kZero };
 enum class ResidualComponents { kXY, kY };
 enum class DetectorKind { kThreshold, kCusum, kWindow };
 enum class FaultType { kBias, kRamp, kNoise, kReplay, kDrop, kActuator, kCompromised };
+// What a link does with a message that would arrive before one sent earlier
+// (network latency): deliver it, so that the older one arrives stale and
+// is discarded unverified, or hold it until the older ones have arrived.
+enum class OutOfOrder { kDiscard, kHold };
 
 const char* ToString(PlantMode p);
 const char* ToString(Algorithm a);
@@ -30,6 +34,7 @@ const char* ToString(InputReference r);
 const char* ToString(ResidualComponents r);
 const char* ToString(DetectorKind d);
 const char* ToString(FaultType f);
+const char* ToString(OutOfOrder o);
 
 // True for fault types that target a link [sender, receiver]; false for those
 // that target a vessel.
@@ -189,6 +194,7 @@ struct NetworkConfig {
   double loss = 0.0;  // every link's, unless listed in `links`
   LatencyConfig latency;
   BurstConfig burst;
+  OutOfOrder out_of_order = OutOfOrder::kDiscard;  // every link's
   std::vector<LinkNetworkConfig> links;  // per-link values, each link once
   // The values for sender -> receiver (1-based).
   double LossOn(int sender, int receiver) const;
