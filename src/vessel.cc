@@ -120,7 +120,9 @@ VesselModel MakeVesselModel(const std::string& preset) {
     // m/s), yaw rates of its steady turns at part thrust.
     v.velocity_min << 0.0, 0.0, -0.5;
     v.velocity_max << 0.55, 0.0, 0.5;
-    v.length_unit = "m";
+    // A std::string, not the literal: assigning a literal here trips gcc 12's
+    // -Wrestrict false positive (the build's only warning).
+    v.length_unit = std::string("m");
     v.max_prediction_step_s = 0.25;
   } else {
     throw std::invalid_argument("unknown vessel preset '" + preset + "'");
