@@ -13,3 +13,13 @@ target_compile_definitions(usvdmpc_bench PRIVATE
   USVDMPC_BENCH_SCENARIO="${PROJECT_SOURCE_DIR}/experiments/paper_faults.json")
 set_target_properties(usvdmpc_bench PROPERTIES
   RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# usvdmpc_multistart_study: the upper layer's multi-start measurement of
+# issue 12 (bench/README.md); run by hand, not by ctest.
+add_executable(usvdmpc_multistart_study multistart_study.cc)
+target_link_libraries(usvdmpc_multistart_study PRIVATE usvdmpc::usvdmpc usvdmpc_testing)
+target_compile_options(usvdmpc_multistart_study PRIVATE ${USVDMPC_WARNINGS})
+target_compile_definitions(usvdmpc_multistart_study PRIVATE
+  USVDMPC_BENCH_SCENARIO="${PROJECT_SOURCE_DIR}/experiments/paper_faults.json")
+set_target_properties(usvdmpc_multistart_study PROPERTIES
+  RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
