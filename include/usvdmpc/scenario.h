@@ -62,6 +62,7 @@ struct UpperConfig {
   std::array<double, 3> input_max{2, 2, 2};
   UpperKinematics kinematics = UpperKinematics::kNonlinear;
   SolverBackend solver = SolverBackend::kCeres;  // "ceres" | "reference"
+  int starts = 0;  // extra starts per solve (UpperLayerOptions::starts)
 };
 
 struct LowerConfig {
