@@ -345,7 +345,7 @@ class ScenarioParser {
   void ParseUpper(const json& v, UpperConfig* u) const {
     CheckKeys(v, "upper",
               {"Q", "R", "F", "G", "terminal", "rate", "input_min", "input_max", "kinematics",
-               "solver", "starts"});
+               "solver"});
     if (const json* x = Find(v, "Q")) u->Q = Weights<3>(*x, "upper.Q");
     if (const json* x = Find(v, "R")) u->R = Weights<3>(*x, "upper.R");
     if (const json* x = Find(v, "F")) u->F = Weights<3>(*x, "upper.F");
@@ -359,9 +359,6 @@ class ScenarioParser {
       u->kinematics = Enum(*x, "upper.kinematics", kKinematics);
     }
     if (const json* x = Find(v, "solver")) u->solver = Enum(*x, "upper.solver", kSolvers);
-    if (const json* x = Find(v, "starts")) {
-      u->starts = Capped(*x, "upper.starts", 0, kMaxUpperStarts);
-    }
   }
 
   void ParseLower(const json& v, const HorizonConfig& horizon, LowerConfig* l) const {
@@ -1563,8 +1560,7 @@ json ScenarioToJson(const Scenario& s) {
                   {"input_min", s.upper.input_min},
                   {"input_max", s.upper.input_max},
                   {"kinematics", ToString(s.upper.kinematics)},
-                  {"solver", ToString(s.upper.solver)},
-                  {"starts", s.upper.starts}};
+                  {"solver", ToString(s.upper.solver)}};
   doc["lower"] = {{"Q", s.lower.Q},
                   {"R", s.lower.R},
                   {"input_min", s.lower.input_min},

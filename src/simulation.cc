@@ -22,7 +22,7 @@ bool SameUpperOptions(const UpperLayerOptions& a, const UpperLayerOptions& b) {
          a.frozen_heading == b.frozen_heading && a.Q == b.Q && a.R == b.R && a.F == b.F &&
          a.G == b.G && a.terminal == b.terminal && a.rate == b.rate && a.input_min == b.input_min &&
          a.input_max == b.input_max && a.function_tolerance == b.function_tolerance &&
-         a.max_iterations == b.max_iterations && a.solver == b.solver && a.starts == b.starts;
+         a.max_iterations == b.max_iterations && a.solver == b.solver;
 }
 
 bool SameLowerOptions(const LowerLayerOptions& a, const LowerLayerOptions& b) {

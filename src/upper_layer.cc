@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <memory>
 
@@ -10,7 +9,6 @@
 #include "upper_residuals.h"
 #include "usvdmpc/kinematics.h"
 #include "usvdmpc/reference_solver.h"
-#include "usvdmpc/rng.h"
 
 namespace usvdmpc {
 
@@ -317,9 +315,6 @@ struct UpperLayerSolver::Impl {
   ceres::Solver::Options solver_options;
   internal::BoxedProblem::Result result;
   std::unique_ptr<UpperReferenceSolver> reference;  // `reference` backend only
-  // upper.starts: the problem with another start, and its solution.
-  UpperLayerProblem start_problem;
-  UpperLayerSolution candidate;
 };
 
 namespace internal {
@@ -375,10 +370,11 @@ UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
 
 UpperLayerSolver::~UpperLayerSolver() = default;
 
-void UpperLayerSolver::SolveFrom(const UpperLayerProblem& problem,
-                                 UpperLayerSolution* solution,
-                                 InjectedFault inject) {
+void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
+                             UpperLayerSolution* solution,
+                             InjectedFault inject) {
   Impl& im = *impl_;
+  const auto t0 = std::chrono::steady_clock::now();
   const int nc = options_.nc;
   solution->fallback = false;
   bool solved = false;
@@ -410,75 +406,6 @@ void UpperLayerSolver::SolveFrom(const UpperLayerProblem& problem,
       solution->inputs[k] = Eigen::Vector3d(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
     }
     solution->cost = im.result.cost;
-  }
-}
-
-namespace {
-
-bool AllFinite(const std::vector<Eigen::Vector3d>& inputs) {
-  return std::all_of(inputs.begin(), inputs.end(),
-                     [](const Eigen::Vector3d& u) { return u.allFinite(); });
-}
-
-// A key of the problem's data for the random starts' stream: the same
-// problem draws the same starts on any thread and in any order.
-uint64_t ProblemKey(const UpperLayerProblem& p) {
-  uint64_t h = 0x5bd1e995ULL;
-  const auto mix = [&h](double x) {
-    uint64_t bits = 0;
-    std::memcpy(&bits, &x, sizeof bits);
-    h = Mix64(h ^ bits);
-  };
-  for (int a = 0; a < 3; ++a) mix(p.z0[a]);
-  for (int a = 0; a < 2; ++a) mix(p.d_hat[a]);
-  for (const Eigen::Vector3d& z : p.z_des) {
-    for (int a = 0; a < 3; ++a) mix(z[a]);
-  }
-  return h;
-}
-
-}  // namespace
-
-void UpperLayerSolver::SolveExtraStarts(const UpperLayerProblem& problem,
-                                        UpperLayerSolution* solution) {
-  Impl& im = *impl_;
-  const int nc = options_.nc;
-  double best = UpperCost(options_, problem, solution->inputs);
-  int iterations = solution->iterations;
-  im.start_problem = problem;
-  const uint64_t key = ProblemKey(problem);
-  for (int s = 0; s < options_.starts; ++s) {
-    std::vector<Eigen::Vector3d>& start = im.start_problem.warm_start;
-    start.assign(nc, problem.v_des);
-    if (s > 0) {
-      Rng rng(key, static_cast<uint64_t>(s), StreamKind::kUpperStarts);
-      for (Eigen::Vector3d& u : start) {
-        for (int a = 0; a < 3; ++a) u[a] = rng.Uniform(options_.input_min[a], options_.input_max[a]);
-      }
-    }
-    SolveFrom(im.start_problem, &im.candidate, InjectedFault::kNone);
-    iterations += im.candidate.iterations;
-    if (im.candidate.status == SolveStatus::kFailure || !AllFinite(im.candidate.inputs)) continue;
-    const double cost = UpperCost(options_, problem, im.candidate.inputs);
-    // Only a clear improvement replaces the warm start's optimum.
-    if (cost < best - 1e-9 * (1.0 + best)) {
-      best = cost;
-      std::swap(*solution, im.candidate);
-    }
-  }
-  solution->iterations = iterations;
-}
-
-void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
-                             UpperLayerSolution* solution,
-                             InjectedFault inject) {
-  Impl& im = *impl_;
-  const auto t0 = std::chrono::steady_clock::now();
-  const int nc = options_.nc;
-  SolveFrom(problem, solution, inject);
-  if (options_.starts > 0 && inject == InjectedFault::kNone &&
-      solution->status != SolveStatus::kFailure && AllFinite(solution->inputs)) {
-    SolveExtraStarts(problem, solution);
   }
   if (inject == InjectedFault::kFailure) solution->status = SolveStatus::kFailure;
   if (inject == InjectedFault::kNonFinite) {

@@ -28,7 +28,6 @@ UpperLayerOptions UpperOptionsOf(const Scenario& s) {
   o.input_min = Eigen::Vector3d(s.upper.input_min.data());
   o.input_max = Eigen::Vector3d(s.upper.input_max.data());
   o.solver = s.upper.solver;
-  o.starts = s.upper.starts;
   return o;
 }
 

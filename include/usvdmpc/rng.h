@@ -26,7 +26,6 @@ enum class StreamKind : uint64_t {
   kSensing = 4,       // (vessel, step): the pose and velocity measured at a step
   kLowerSensing = 5,  // (vessel, step << 32 | period): the lower layer's velocity
   kMessageLoss = 6,   // (link, step): whether a message is lost
-  kUpperStarts = 7,   // (problem hash, start): the upper layer's random starts (upper.starts)
 };
 
 // xoshiro256** seeded from a mixed key.

@@ -62,7 +62,6 @@ struct UpperConfig {
   std::array<double, 3> input_max{2, 2, 2};
   UpperKinematics kinematics = UpperKinematics::kNonlinear;
   SolverBackend solver = SolverBackend::kCeres;  // "ceres" | "reference"
-  int starts = 0;  // extra starts per solve (UpperLayerOptions::starts)
 };
 
 struct LowerConfig {

@@ -38,7 +38,6 @@ inline constexpr int kMaxVessels = 64;
 inline constexpr int kMaxHorizon = 30;         // horizon.np, lower.np
 inline constexpr int kMaxControlHorizon = 20;  // horizon.nc, lower.nc (compiled-in sizes)
 inline constexpr int kMaxLowerSubsteps = 100;
-inline constexpr int kMaxUpperStarts = 32;  // upper.starts (each a full solve)
 inline constexpr int kMaxFaults = 1'000;
 inline constexpr int kMaxDetectorWindow = 1'000;
 // RK4 steps of the plant per lower-layer period (integrator_dt >=

@@ -51,12 +51,6 @@ struct UpperLayerOptions {
   double function_tolerance = 1e-8;
   int max_iterations = 100;
   SolverBackend solver = SolverBackend::kCeres;  // scenario upper.solver
-  // Extra starts per solve (scenario upper.starts): after the warm-start
-  // solve, one from the cold start (every input v_des), then starts - 1
-  // uniform in the input box, drawn from a stream keyed by the problem's
-  // data (so reproducible on any thread); the lowest cost is kept. 0: the
-  // warm start alone.
-  int starts = 0;
 };
 
 // A neighbour's accepted assumed trajectory, already aligned with this step:
@@ -135,13 +129,6 @@ class UpperLayerSolver {
              InjectedFault inject = InjectedFault::kNone);
 
  private:
-  // One solve from problem.warm_start, before the failure handling.
-  void SolveFrom(const UpperLayerProblem& problem,
-                 UpperLayerSolution* solution,
-                 InjectedFault inject);
-  // The options.starts extra solves; keeps the best in *solution.
-  void SolveExtraStarts(const UpperLayerProblem& problem, UpperLayerSolution* solution);
-
   struct Impl;
   UpperLayerOptions options_;
   std::unique_ptr<Impl> impl_;
