@@ -115,7 +115,6 @@ VesselController::VesselController(const ControllerContext& context,
   outbox_.reference = c_->Reference(0);
   const int np = c_->upper.np;
   upper_problem_.z_des.resize(np + 1);
-  upper_problem_.v_des = Eigen::Vector3d(c_->scenario->reference.speed, 0.0, 0.0);
   lower_problem_.nu_ref.resize(c_->lower.np + 1);
 }
 
@@ -167,25 +166,18 @@ const UpperLayerSolution& VesselController::Plan(int t,
   p.z0 = measured_pose;
   p.u_prev = measured_nu;
   p.d_hat = c_->features.post_verification ? d_hat_ : Eigen::Vector2d::Zero();
-  // z_des(k): the reference estimate advanced k steps along the path, plus the slot.
-  if (!c_->curved()) {
-    for (int k = 0; k <= np; ++k) {
-      const Eigen::Vector2d pos =
-          reference_ + static_cast<double>(k) * c_->path_step + c_->slot_world[index_];
-      p.z_des[k] = Eigen::Vector3d(pos.x(), pos.y(), s.reference.heading);
-    }
-  } else {
-    // On a turn the slot turns with the path, and V_des is the slot's own
-    // velocity in a steady turn of the path's curvature kappa at t: surge
-    // speed (1 - kappa o_y), yaw rate speed kappa.
-    for (int k = 0; k <= np; ++k) {
-      const Eigen::Vector2d pos = reference_ + c_->PathShift(t, t + k) + c_->Slot(index_, t + k);
-      p.z_des[k] = Eigen::Vector3d(pos.x(), pos.y(), c_->PathHeading(t + k));
-    }
-    const double kappa = c_->path.Curvature(s.reference.speed * s.dt * t);
-    p.v_des = Eigen::Vector3d(s.reference.speed * (1.0 - kappa * c_->offsets[index_].y()), 0.0,
-                              s.reference.speed * kappa);
+  // z_des(k): the reference estimate advanced k steps along the path, plus
+  // the slot as the path turns it (on the straight line: the fixed slot and
+  // heading). V_des is the slot's own velocity in a steady turn of the path's
+  // curvature kappa at t: surge speed (1 - kappa o_y), yaw rate speed kappa
+  // ((speed, 0, 0) on a straight piece).
+  for (int k = 0; k <= np; ++k) {
+    const Eigen::Vector2d pos = reference_ + c_->PathShift(t, t + k) + c_->Slot(index_, t + k);
+    p.z_des[k] = Eigen::Vector3d(pos.x(), pos.y(), c_->PathHeading(t + k));
   }
+  const double kappa = c_->path.Curvature(s.reference.speed * s.dt * t);
+  p.v_des = Eigen::Vector3d(s.reference.speed * (1.0 - kappa * c_->offsets[index_].y()), 0.0,
+                            s.reference.speed * kappa);
   p.use_assumed = c_->features.assumed_state_term;
   if (p.use_assumed) p.z_assumed = assumed_;
   int used = 0;
