@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "usvdmpc/geometry.h"
 #include "usvdmpc/kinematics.h"
@@ -14,7 +15,12 @@ Eigen::Vector3d ToVector(const std::array<double, 3>& a) { return {a[0], a[1], a
 }  // namespace
 
 Plant::Plant(const Scenario& s, const VesselModel& model, uint64_t seed, uint64_t trial)
-    : s_(s), model_(model), seed_(seed), trial_(trial), vessels_(s.num_vessels()) {
+    : Plant(s, std::vector<const VesselModel*>(static_cast<std::size_t>(s.num_vessels()), &model),
+            seed, trial) {}
+
+Plant::Plant(const Scenario& s, std::vector<const VesselModel*> hulls, uint64_t seed,
+             uint64_t trial)
+    : s_(s), hulls_(std::move(hulls)), seed_(seed), trial_(trial), vessels_(s.num_vessels()) {
   const Eigen::Vector3d uniform(s.reference.speed, 0.0, 0.0);
   for (int i = 0; i < size(); ++i) {
     Hull& h = vessels_[i];
@@ -56,12 +62,13 @@ void Plant::ApplyThrust(int i, const Eigen::Vector2d& tau, double h) {
                                     s_.disturbance.force.yaw);
     const Eigen::Vector2d water = current(i);
     for (int m = 0; m < sub; ++m) {
-      hull.truth = Rk4FullStep(model_, hull.truth, tau, tau_force, water, h_int);
+      hull.truth = Rk4FullStep(*hulls_[i], hull.truth, tau, tau_force, water, h_int);
     }
   } else {
     for (int m = 0; m < sub; ++m) {
       hull.model_velocity =
-          Rk4VelocityStep<double>(model_, hull.model_velocity, tau, Eigen::Vector3d::Zero(), h_int);
+          Rk4VelocityStep<double>(*hulls_[i], hull.model_velocity, tau, Eigen::Vector3d::Zero(),
+                                  h_int);
     }
   }
 }

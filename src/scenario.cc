@@ -183,6 +183,29 @@ bool NetworkConfig::Active() const {
   return false;
 }
 
+int Scenario::ClassOf(int i) const {
+  for (std::size_t k = 0; k < vessel_classes.size(); ++k) {
+    for (int id : vessel_classes[k].ids) {
+      if (id == i + 1) return static_cast<int>(k);
+    }
+  }
+  return -1;
+}
+
+Scenario Scenario::ForClass(int k) const {
+  Scenario out = *this;
+  out.vessel_classes.clear();
+  if (k < 0) return out;
+  const VesselClassConfig& c = vessel_classes[static_cast<std::size_t>(k)];
+  out.vessel = c.vessel;
+  out.controller = c.controller;
+  out.upper.input_min = c.upper_input_min;
+  out.upper.input_max = c.upper_input_max;
+  out.lower.input_min = c.lower_input_min;
+  out.lower.input_max = c.lower_input_max;
+  return out;
+}
+
 AlgorithmFeatures FeaturesOf(Algorithm a) {
   // SPEC §9: Algorithm 1 has every term and post-verification, Algorithm 3
   // drops the F term and verification, Algorithm 2 keeps only the tracking.

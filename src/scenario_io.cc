@@ -19,6 +19,7 @@
 #include <iterator>
 #include <limits>
 #include <optional>
+#include <regex>
 #include <set>
 #include <sstream>
 #include <string>
@@ -106,7 +107,7 @@ class ScenarioParser {
               {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
                "algorithm", "horizon", "upper", "lower", "reference", "formation", "initial",
                "topology", "pv", "disturbance", "sensing", "network", "faults", "controller",
-               "success"});
+               "vessels", "success"});
     Scenario s;
     if (const json* v = Find(doc, "name")) s.name = String(*v, "name");
     if (const json* v = Find(doc, "steps")) s.steps = Capped(*v, "steps", 1, kMaxSteps);
@@ -161,7 +162,10 @@ class ScenarioParser {
     if (const json* v = Find(doc, "sensing")) ParseSensing(*v, &s.sensing);
     if (const json* v = Find(doc, "network")) ParseNetwork(*v, &s);
     if (const json* v = Find(doc, "faults")) ParseFaults(*v, &s);
-    if (const json* v = Find(doc, "controller")) ParseController(*v, &s.controller);
+    if (const json* v = Find(doc, "controller")) ParseController(*v, "controller", &s.controller);
+    if (const json* v = Find(doc, "vessels")) {
+      ParseVessels(*v, FindSet(doc, "length_unit") != nullptr, &s);
+    }
     if (const json* v = Find(doc, "success")) ParseSuccess(*v, &s.success);
     CheckTrialWork(s);
     CheckLowerSolver(s);
@@ -957,29 +961,151 @@ class ScenarioParser {
     return link;
   }
 
-  void ParseController(const json& v, ControllerConfig* c) const {
-    CheckKeys(v, "controller", {"vessel", "mass", "inertia", "damping"});
-    if (const json* x = Find(v, "vessel"); x && !x->is_null()) {
-      c->vessel = String(*x, "controller.vessel");
-      if (!IsKnownVesselPreset(*c->vessel)) {
-        Fail("controller.vessel", "unknown vessel preset \"" + *c->vessel +
-                                      "\" (expected \"paper\" or \"cybership2\")");
+  std::string Preset(const json& v, const std::string& path) const {
+    std::string name = String(v, path);
+    if (!IsKnownVesselPreset(name)) {
+      Fail(path, "unknown vessel preset \"" + name + "\" (expected \"paper\" or \"cybership2\")");
+    }
+    return name;
+  }
+
+  // A relative error: the model's value times 1 + error, which must stay
+  // positive.
+  void RelativeError(const json& v, const std::string& section, const char* key,
+                     double* out) const {
+    if (const json* x = Find(v, key)) {
+      const std::string path = Child(section, key);
+      *out = Number(*x, path);
+      if (!(*out > -1.0 && *out <= 10.0)) {
+        Fail(path, "a relative error in (-1, 10], got " + FormatNumber(*out));
       }
     }
-    // A relative error: the model's value times 1 + error, which must stay
-    // positive.
-    const auto error = [&](const char* key, double* out) {
-      if (const json* x = Find(v, key)) {
-        const std::string path = std::string("controller.") + key;
-        *out = Number(*x, path);
-        if (!(*out > -1.0 && *out <= 10.0)) {
-          Fail(path, "a relative error in (-1, 10], got " + FormatNumber(*out));
-        }
+  }
+
+  // `controller`, or a class's `vessels[k].controller` (whose omitted keys
+  // keep what *c holds: the fleet-wide values).
+  void ParseController(const json& v, const std::string& section, ControllerConfig* c) const {
+    CheckKeys(v, section, {"vessel", "mass", "inertia", "damping"});
+    if (const json* x = Find(v, "vessel")) {
+      if (x->is_null()) {
+        c->vessel.reset();
+      } else {
+        c->vessel = Preset(*x, Child(section, "vessel"));
       }
-    };
-    error("mass", &c->mass_error);
-    error("inertia", &c->inertia_error);
-    error("damping", &c->damping_error);
+    }
+    RelativeError(v, section, "mass", &c->mass_error);
+    RelativeError(v, section, "inertia", &c->inertia_error);
+    RelativeError(v, section, "damping", &c->damping_error);
+  }
+
+  // `vessels[k].ids`: a list of ids, or {from, to, step} (defaults 1, the
+  // last vessel, 1). Ascending, without repeats.
+  std::vector<int> VesselIds(const json& v, const std::string& path, int n) const {
+    std::vector<int> ids;
+    if (v.is_object()) {
+      CheckKeys(v, path, {"from", "to", "step"});
+      const json* from = Find(v, "from");
+      const json* to = Find(v, "to");
+      const json* step = Find(v, "step");
+      const int first = from ? Integer(*from, Child(path, "from"), 1, n) : 1;
+      const int last = to ? Integer(*to, Child(path, "to"), first, n) : n;
+      const int by = step ? Integer(*step, Child(path, "step"), 1, kMaxVessels) : 1;
+      for (int id = first; id <= last; id += by) ids.push_back(id);
+      return ids;
+    }
+    if (!v.is_array()) {
+      Fail(path, "expected a list of vessel ids or {\"from\", \"to\", \"step\"}, got " +
+                     Describe(v));
+    }
+    if (v.empty()) Fail(path, "needs at least one vessel id");
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      const int id = Integer(v[k], Element(path, k), 1, n);
+      if (std::find(ids.begin(), ids.end(), id) != ids.end()) {
+        Fail(Element(path, k), "vessel " + std::to_string(id) + " is listed twice");
+      }
+      ids.push_back(id);
+    }
+    std::sort(ids.begin(), ids.end());
+    return ids;
+  }
+
+  // `vessels`: the classes of a mixed fleet. Every key a class omits keeps
+  // the fleet-wide value, except the bounds of a class whose preset is not
+  // the fleet's: they default to that preset's own.
+  void ParseVessels(const json& v, bool unit_set, Scenario* s) const {
+    List(v, "vessels");
+    const int n = s->num_vessels();
+    std::vector<int> owner(static_cast<std::size_t>(n), -1);
+    s->vessel_classes.clear();
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      const std::string path = Element("vessels", k);
+      const json& e = v[k];
+      CheckKeys(e, path, {"ids", "vessel", "hull", "controller", "upper", "lower"});
+      VesselClassConfig c;
+      const json* ids = Find(e, "ids");
+      if (!ids) Fail(Child(path, "ids"), "required: the vessels of this class");
+      c.ids = VesselIds(*ids, Child(path, "ids"), n);
+      for (int id : c.ids) {
+        int& o = owner[static_cast<std::size_t>(id - 1)];
+        if (o >= 0) {
+          Fail(Child(path, "ids"), "vessel " + std::to_string(id) + " is already in " +
+                                       Element("vessels", static_cast<std::size_t>(o)));
+        }
+        o = static_cast<int>(k);
+      }
+      c.vessel = s->vessel;
+      if (const json* x = Find(e, "vessel")) c.vessel = Preset(*x, Child(path, "vessel"));
+      const VesselModel preset = MakeVesselModel(c.vessel);
+      if (!unit_set && preset.length_unit != s->length_unit) {
+        Fail(Child(path, "vessel"),
+             "the preset \"" + c.vessel + "\" measures lengths in " + preset.length_unit +
+                 " and the fleet's (\"" + s->vessel + "\") in " + s->length_unit +
+                 ": set length_unit to the unit the scenario's numbers are in");
+      }
+      if (const json* x = Find(e, "hull")) {
+        const std::string hull = Child(path, "hull");
+        CheckKeys(*x, hull, {"mass", "inertia", "damping"});
+        RelativeError(*x, hull, "mass", &c.hull.mass_error);
+        RelativeError(*x, hull, "inertia", &c.hull.inertia_error);
+        RelativeError(*x, hull, "damping", &c.hull.damping_error);
+      }
+      c.controller = s->controller;
+      if (const json* x = Find(e, "controller")) {
+        ParseController(*x, Child(path, "controller"), &c.controller);
+      }
+      const bool own = c.vessel != s->vessel;
+      for (int i = 0; i < 3; ++i) {
+        c.upper_input_min[i] = own ? preset.velocity_min[i] : s->upper.input_min[i];
+        c.upper_input_max[i] = own ? preset.velocity_max[i] : s->upper.input_max[i];
+      }
+      for (int i = 0; i < 2; ++i) {
+        c.lower_input_min[i] = own ? preset.tau_min[i] : s->lower.input_min[i];
+        c.lower_input_max[i] = own ? preset.tau_max[i] : s->lower.input_max[i];
+      }
+      if (const json* x = Find(e, "upper")) {
+        const std::string section = Child(path, "upper");
+        CheckKeys(*x, section, {"input_min", "input_max"});
+        if (const json* b = Find(*x, "input_min")) {
+          c.upper_input_min = Vector<3>(*b, Child(section, "input_min"));
+        }
+        if (const json* b = Find(*x, "input_max")) {
+          c.upper_input_max = Vector<3>(*b, Child(section, "input_max"));
+        }
+        CheckBounds(c.upper_input_min, c.upper_input_max, section);
+      }
+      if (const json* x = Find(e, "lower")) {
+        const std::string section = Child(path, "lower");
+        CheckKeys(*x, section, {"input_min", "input_max"});
+        if (const json* b = Find(*x, "input_min")) {
+          c.lower_input_min = Vector<2>(*b, Child(section, "input_min"));
+        }
+        if (const json* b = Find(*x, "input_max")) {
+          c.lower_input_max = Vector<2>(*b, Child(section, "input_max"));
+        }
+        CheckBounds(c.lower_input_min, c.lower_input_max, section);
+      }
+      s->vessel_classes.push_back(std::move(c));
+    }
   }
 
   void ParseSuccess(const json& v, SuccessConfig* c) const {
@@ -1015,15 +1141,25 @@ class ScenarioParser {
   // controller model that needs shorter steps (CyberShip II: 0.25 s) cannot
   // use it at this period.
   void CheckLowerSolver(const Scenario& s) const {
+    CheckLowerSolverFor(s, s.controller.vessel.value_or(s.vessel), "");
+    for (std::size_t k = 0; k < s.vessel_classes.size(); ++k) {
+      const VesselClassConfig& c = s.vessel_classes[k];
+      CheckLowerSolverFor(s, c.controller.vessel.value_or(c.vessel),
+                          " (the controller of " + Element("vessels", k) + ")");
+    }
+  }
+
+  void CheckLowerSolverFor(const Scenario& s, const std::string& vessel,
+                           const std::string& whose) const {
     if (s.lower.solver != SolverBackend::kReference) return;
-    const std::string vessel = s.controller.vessel.value_or(s.vessel);
     const double max_step = MakeVesselModel(vessel).max_prediction_step_s;
     const double period = s.dt / s.lower.substeps;
     if (max_step > 0.0 && period > max_step * (1.0 + 1e-9)) {
       std::ostringstream why;
       why << "\"reference\" predicts one RK4 step per lower period, and the period dt / "
              "lower.substeps = " << period << " s is longer than the " << max_step
-          << " s the controller's vessel \"" << vessel << "\" allows: use \"ceres\" or "
+          << " s the controller's vessel \"" << vessel << "\"" << whose
+          << " allows: use \"ceres\" or "
           << "lower.substeps >= " << static_cast<int>(std::ceil(s.dt / max_step - 1e-9));
       Fail("lower.solver", why.str());
     }
@@ -1043,9 +1179,18 @@ class ScenarioParser {
                FormatCount(rk4_per_period) + ", above the cap of " +
                FormatCount(kMaxTrialIntegratorSteps) + " per trial");
     }
-    const double max_step = MakeVesselModel(s.vessel).max_prediction_step_s;
-    const double m =
-        max_step > 0.0 ? std::max(1.0, std::ceil(lower_period / max_step - 1e-9)) : 1.0;
+    // The longest lower-layer prediction of any class (its RK4 steps per
+    // prediction step m).
+    double m = 1.0;
+    const auto steps_of = [&](const std::string& vessel) {
+      const double max_step = MakeVesselModel(vessel).max_prediction_step_s;
+      if (max_step > 0.0) m = std::max(m, std::ceil(lower_period / max_step - 1e-9));
+    };
+    steps_of(s.vessel);
+    for (const VesselClassConfig& c : s.vessel_classes) {
+      steps_of(c.vessel);
+      steps_of(c.controller.vessel.value_or(c.vessel));
+    }
     const double upper = static_cast<double>(s.horizon.np) * s.horizon.nc * s.horizon.nc;
     const double lower = s.lower.substeps * m * s.lower_np() * s.lower_nc() * s.lower_nc();
     const double work = vessel_steps * (upper + lower);
@@ -1162,6 +1307,18 @@ const json& PathSchema() {
                                          {"loss", 0.0},
                                          {"latency", latency},
                                          {"burst", burst}});
+    const json errors = {{"mass", 0.0}, {"inertia", 0.0}, {"damping", 0.0}};
+    json controller = errors;
+    controller["vessel"] = nullptr;
+    s["vessels"] = list_of(
+        json{{"ids", list_of(0)},
+             {"vessel", "paper"},
+             {"hull", errors},
+             {"controller", controller},
+             {"upper", {{"input_min", json::array({0.0, 0.0, 0.0})},
+                        {"input_max", json::array({0.0, 0.0, 0.0})}}},
+             {"lower", {{"input_min", json::array({0.0, 0.0})},
+                        {"input_max", json::array({0.0, 0.0})}}}});
     s["reference"]["path"] =
         list_of(json{{"type", "straight"}, {"length", 0.0}, {"radius", 0.0}, {"angle", 0.0}});
     s["faults"] = list_of(json{{"type", "bias"},
@@ -1260,6 +1417,37 @@ json PresetBound(const json& doc, const std::string& path) {
   if (path == "upper.input_max") return list(v.velocity_max);
   if (path == "lower.input_min") return list(v.tau_min);
   return list(v.tau_max);
+}
+
+// vessels[k].upper/lower.input_min/max: the class's bounds as loading
+// resolves them (its preset's own when it is not the fleet's, else the
+// fleet-wide ones). Returns null when `path` is no such bound.
+json ClassBound(const json& doc, const std::string& path) {
+  static const std::regex pattern(R"(vessels\[(\d+)\]\.((upper|lower)\.input_(min|max)))");
+  std::smatch m;
+  if (!std::regex_match(path, m, pattern)) return nullptr;
+  const std::string fleet_bound = m[2];
+  std::string fleet = "paper";
+  if (doc.contains("vessel") && doc["vessel"].is_string()) fleet = doc["vessel"].get<std::string>();
+  std::string own = fleet;
+  const std::size_t k = std::stoul(m[1]);
+  if (doc.contains("vessels") && doc["vessels"].is_array() && k < doc["vessels"].size()) {
+    const json& c = doc["vessels"][k];
+    if (c.is_object() && c.contains("vessel") && c["vessel"].is_string()) {
+      own = c["vessel"].get<std::string>();
+    }
+  }
+  if (own == fleet) {
+    // The fleet-wide bound: the file's if it sets one, else the preset's.
+    const std::string section = m[3];
+    const std::string key = "input_" + std::string(m[4]);
+    if (doc.contains(section) && doc[section].is_object() && doc[section].contains(key) &&
+        doc[section][key].is_array()) {
+      return doc[section][key];
+    }
+  }
+  if (!IsKnownVesselPreset(own)) return nullptr;
+  return PresetBound(json{{"vessel", own}}, fleet_bound);
 }
 
 // `initial.velocities` is "uniform" by default; writing one component needs
@@ -1515,6 +1703,7 @@ const json& ScenarioDefaults() {
     d["network"]["latency"] = {{"fixed", nullptr}, {"min", 0}, {"max", 0}};
     d["network"]["burst"] = {{"p", 0.0}, {"r", 1.0}, {"loss_good", 0.0}, {"loss_bad", 1.0}};
     d["network"]["out_of_order"] = ToString(OutOfOrder::kDiscard);
+    d["vessels"] = json::array();  // written only when a class is given
     return d;
   }();
   return defaults;
@@ -1611,23 +1800,33 @@ std::vector<std::array<int, 2>> ResolvedEdges(const json& doc, const std::string
 
 std::vector<std::string> ScenarioWarnings(const Scenario& s) {
   std::vector<std::string> out;
-  const VesselModel v = MakeVesselModel(s.vessel);
   const std::string unit = s.length_unit + "/s";
   char text[320];
-  if (s.reference.speed > v.max_steady_speed) {
-    std::snprintf(text, sizeof text,
-                  "reference.speed: %g %s is above what the %s hull reaches at full thrust "
-                  "(%.3g %s steady)",
-                  s.reference.speed, unit.c_str(), s.vessel.c_str(), v.max_steady_speed,
-                  unit.c_str());
-    out.emplace_back(text);
-  }
-  if (s.reference.speed > s.upper.input_max[0]) {
-    std::snprintf(text, sizeof text,
-                  "reference.speed: %g %s is above the upper layer's surge bound "
-                  "upper.input_max[0] = %g",
-                  s.reference.speed, unit.c_str(), s.upper.input_max[0]);
-    out.emplace_back(text);
+  // The fleet-wide vessels (when some vessel is in no class), then each class.
+  std::set<std::string> warned;  // presets whose hull was named already
+  bool fleet_wide = false;
+  for (int i = 0; i < s.num_vessels(); ++i) fleet_wide = fleet_wide || s.ClassOf(i) < 0;
+  for (int k = fleet_wide ? -1 : 0; k < static_cast<int>(s.vessel_classes.size()); ++k) {
+    const std::string vessel = k < 0 ? s.vessel : s.vessel_classes[k].vessel;
+    const double surge_max = k < 0 ? s.upper.input_max[0] : s.vessel_classes[k].upper_input_max[0];
+    const std::string bound =
+        k < 0 ? std::string("upper.input_max[0]")
+              : "vessels[" + std::to_string(k) + "].upper.input_max[0]";
+    const VesselModel v = MakeVesselModel(vessel);
+    if (s.reference.speed > v.max_steady_speed && warned.insert(vessel).second) {
+      std::snprintf(text, sizeof text,
+                    "reference.speed: %g %s is above what the %s hull reaches at full thrust "
+                    "(%.3g %s steady)",
+                    s.reference.speed, unit.c_str(), vessel.c_str(), v.max_steady_speed,
+                    unit.c_str());
+      out.emplace_back(text);
+    }
+    if (s.reference.speed > surge_max) {
+      std::snprintf(text, sizeof text,
+                    "reference.speed: %g %s is above the upper layer's surge bound %s = %g",
+                    s.reference.speed, unit.c_str(), bound.c_str(), surge_max);
+      out.emplace_back(text);
+    }
   }
   return out;
 }
@@ -1763,6 +1962,26 @@ json ScenarioToJson(const Scenario& s) {
                        {"mass", s.controller.mass_error},
                        {"inertia", s.controller.inertia_error},
                        {"damping", s.controller.damping_error}};
+  if (!s.vessel_classes.empty()) {
+    json classes = json::array();
+    for (const VesselClassConfig& c : s.vessel_classes) {
+      classes.push_back(
+          {{"ids", c.ids},
+           {"vessel", c.vessel},
+           {"hull",
+            {{"mass", c.hull.mass_error},
+             {"inertia", c.hull.inertia_error},
+             {"damping", c.hull.damping_error}}},
+           {"controller",
+            {{"vessel", c.controller.vessel ? json(*c.controller.vessel) : json(nullptr)},
+             {"mass", c.controller.mass_error},
+             {"inertia", c.controller.inertia_error},
+             {"damping", c.controller.damping_error}}},
+           {"upper", {{"input_min", c.upper_input_min}, {"input_max", c.upper_input_max}}},
+           {"lower", {{"input_min", c.lower_input_min}, {"input_max", c.lower_input_max}}}});
+    }
+    doc["vessels"] = classes;
+  }
   doc["success"] = {{"tolerance", s.success.tolerance},
                     {"hold", s.success.hold},
                     {"settle_within", s.success.settle_within},
@@ -1809,6 +2028,8 @@ void SetScenarioPath(json* doc,
         } else if (node->is_null() && IsPresetBound(prefix)) {
           // The bounds default to the vessel preset's, not the paper's.
           *node = PresetBound(result, prefix);
+        } else if (node->is_null() && !ClassBound(result, prefix).is_null()) {
+          *node = ClassBound(result, prefix);
         } else if (!node->is_null()) {
           throw InputError(source, prefix, "is not a list (it is " + Describe(*node) + ")");
         } else if (defaults && defaults->is_array()) {
@@ -1822,7 +2043,7 @@ void SetScenarioPath(json* doc,
       while (node->size() <= segment.index) {
         // A new fault is an object to be filled by further paths; elements of
         // other lists stay null until set, and loading names any left unset.
-        node->push_back(prefix == "faults" ? json::object() : json());
+        node->push_back(prefix == "faults" || prefix == "vessels" ? json::object() : json());
       }
       node = &(*node)[segment.index];
       defaults = (defaults && defaults->is_array() && segment.index < defaults->size())

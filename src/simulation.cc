@@ -4,6 +4,8 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <vector>
 
 #include "usvdmpc/clock.h"
 #include "usvdmpc/geometry.h"
@@ -38,33 +40,89 @@ bool SameLowerOptions(const LowerLayerOptions& a, const LowerLayerOptions& b) {
 TrialWorkspace::TrialWorkspace() = default;
 TrialWorkspace::~TrialWorkspace() = default;
 
-UpperLayerSolver& TrialWorkspace::upper(const UpperLayerOptions& options) {
-  if (!upper_ || !SameUpperOptions(upper_->options(), options)) {
-    upper_ = std::make_unique<UpperLayerSolver>(options);
+UpperLayerSolver& TrialWorkspace::upper(const UpperLayerOptions& options, int slot) {
+  if (upper_.size() <= static_cast<std::size_t>(slot)) upper_.resize(slot + 1);
+  std::unique_ptr<UpperLayerSolver>& solver = upper_[slot];
+  if (!solver || !SameUpperOptions(solver->options(), options)) {
+    solver = std::make_unique<UpperLayerSolver>(options);
   }
-  return *upper_;
+  return *solver;
 }
 
 LowerLayerSolver& TrialWorkspace::lower(const VesselModel& model,
-                                        const LowerLayerOptions& options) {
-  if (!lower_ || !SameDynamics(lower_->model(), model) ||
-      !SameLowerOptions(lower_->options(), options)) {
-    lower_ = std::make_unique<LowerLayerSolver>(model, options);
+                                        const LowerLayerOptions& options, int slot) {
+  if (lower_.size() <= static_cast<std::size_t>(slot)) lower_.resize(slot + 1);
+  std::unique_ptr<LowerLayerSolver>& solver = lower_[slot];
+  if (!solver || !SameDynamics(solver->model(), model) ||
+      !SameLowerOptions(solver->options(), options)) {
+    solver = std::make_unique<LowerLayerSolver>(model, options);
   }
-  return *lower_;
+  return *solver;
 }
+
+namespace {
+
+// The vessels of one class of a mixed fleet (scenario `vessels`), or the
+// fleet-wide ones: the scenario as their controllers see it, their hulls,
+// the model both layers predict with (SPEC §15 `controller`), the context
+// their controllers share and the workspace's solvers for them. Heap-held:
+// the context points at the scenario and the model.
+struct VesselClass {
+  std::unique_ptr<Scenario> own;  // a class's view; null for the fleet-wide one
+  const Scenario* scenario = nullptr;
+  VesselModel hull;
+  VesselModel controller_model;
+  std::unique_ptr<ControllerContext> context;
+  UpperLayerSolver* upper_solver = nullptr;
+  LowerLayerSolver* lower_solver = nullptr;
+};
+
+std::unique_ptr<VesselClass> MakeClass(const Scenario& s, int k, TrialWorkspace* ws) {
+  auto c = std::make_unique<VesselClass>();
+  if (k >= 0) c->own = std::make_unique<Scenario>(s.ForClass(k));
+  c->scenario = k >= 0 ? c->own.get() : &s;
+  const Scenario& view = *c->scenario;
+  c->hull = MakeVesselModel(view.vessel);
+  if (k >= 0) {
+    const HullPerturbation& h = s.vessel_classes[k].hull;
+    if (!h.none()) c->hull = PerturbedModel(c->hull, {h.mass_error, h.inertia_error, h.damping_error});
+  }
+  c->controller_model = PerturbedModel(
+      MakeVesselModel(view.controller.vessel.value_or(view.vessel)),
+      {view.controller.mass_error, view.controller.inertia_error, view.controller.damping_error});
+  c->context = std::make_unique<ControllerContext>(view, c->controller_model);
+  c->upper_solver = &ws->upper(c->context->upper, k + 1);
+  c->lower_solver = &ws->lower(c->controller_model, c->context->lower, k + 1);
+  return c;
+}
+
+std::vector<std::unique_ptr<VesselClass>> MakeClasses(const Scenario& s, TrialWorkspace* ws) {
+  std::vector<std::unique_ptr<VesselClass>> classes;
+  for (int k = -1; k < static_cast<int>(s.vessel_classes.size()); ++k) {
+    classes.push_back(MakeClass(s, k, ws));
+  }
+  return classes;
+}
+
+std::vector<const VesselModel*> Hulls(const Scenario& s,
+                                      const std::vector<std::unique_ptr<VesselClass>>& classes) {
+  std::vector<const VesselModel*> hulls;
+  for (int i = 0; i < s.num_vessels(); ++i) hulls.push_back(&classes[s.ClassOf(i) + 1]->hull);
+  return hulls;
+}
+
+}  // namespace
 
 struct FleetSimulation::Impl {
   const Scenario& s;
   TrialOptions options;
-  VesselModel model;             // the plant's hulls
-  VesselModel controller_model;  // what both layers predict with (SPEC §15 `controller`)
-  ControllerContext context;
+  // classes[0]: the fleet-wide vessels; classes[k + 1]: scenario class k.
+  std::vector<std::unique_ptr<VesselClass>> classes;
+  std::vector<VesselClass*> class_of;  // per vessel
+  const ControllerContext& context;    // the fleet-wide one: reference path and slots
   Plant plant;
   Sensing sensing;
   Network network;
-  UpperLayerSolver* upper_solver;
-  LowerLayerSolver* lower_solver;
   std::vector<VesselController> fleet;
   int n = 0;
   int t = 0;
@@ -82,18 +140,13 @@ struct FleetSimulation::Impl {
   Impl(const Scenario& scenario, const TrialOptions& opts, TrialWorkspace* ws)
       : s(scenario),
         options(opts),
-        model(MakeVesselModel(scenario.vessel)),
-        controller_model(PerturbedModel(
-            MakeVesselModel(scenario.controller.vessel.value_or(scenario.vessel)),
-            {scenario.controller.mass_error, scenario.controller.inertia_error,
-             scenario.controller.damping_error})),
-        context(scenario, controller_model),
-        plant(scenario, model, opts.seed, opts.trial_index),
+        classes(MakeClasses(scenario, ws)),
+        context(*classes[0]->context),
+        plant(scenario, Hulls(scenario, classes), opts.seed, opts.trial_index),
         sensing(scenario.sensing, opts.seed, opts.trial_index),
         network(scenario, opts.seed, opts.trial_index) {
-    upper_solver = &ws->upper(context.upper);
-    lower_solver = &ws->lower(controller_model, context.lower);
     n = s.num_vessels();
+    for (int i = 0; i < n; ++i) class_of.push_back(classes[s.ClassOf(i) + 1].get());
     solved.assign(n, {false, false});
     measured_pose.resize(n);
     measured_nu.resize(n);
@@ -101,7 +154,7 @@ struct FleetSimulation::Impl {
     // initial message, on active and backup links alike.
     fleet.reserve(n);
     for (int i = 0; i < n; ++i) {
-      fleet.emplace_back(context, i, plant.state(i).pose, plant.state(i).nu);
+      fleet.emplace_back(*class_of[i]->context, i, plant.state(i).pose, plant.state(i).nu);
     }
     const Topology topology = BuildTopology(s.topology, n);
     for (int i = 0; i < n; ++i) {
@@ -149,11 +202,12 @@ struct FleetSimulation::Impl {
   // SPEC §6.2 steps 3-5 for every vessel.
   void PlanAll() {
     for (int i = 0; i < n; ++i) {
+      const VesselClass& c = *class_of[i];
       const UpperLayerSolution& u =
-          fleet[i].Plan(t, measured_pose[i], measured_nu[i], upper_solver, options.observe_upper,
-                        Injected(i, Layer::kUpper));
+          fleet[i].Plan(t, measured_pose[i], measured_nu[i], c.upper_solver,
+                        options.observe_upper, Injected(i, Layer::kUpper));
       RecordSolve(u.solve_us, u.iterations, u.status, &result.upper, i, Layer::kUpper,
-                  context.upper.solver, u.fallback);
+                  c.context->upper.solver, u.fallback);
       result.upper.max_terminal_residual =
           std::max(result.upper.max_terminal_residual, u.terminal_residual);
     }
@@ -198,11 +252,12 @@ struct FleetSimulation::Impl {
     const double h = context.lower.dt_s;
     for (int q = 0; q < s.lower.substeps; ++q) {
       for (int i = 0; i < n; ++i) {
+        const VesselClass& c = *class_of[i];
         const LowerLayerSolution& l =
             fleet[i].Control(t, q, sensing.LowerVelocity(i, t, q, plant.lower_velocity(i)),
-                             lower_solver, options.observe_lower, Injected(i, Layer::kLower));
+                             c.lower_solver, options.observe_lower, Injected(i, Layer::kLower));
         RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower,
-                    context.lower.solver, l.fallback);
+                    c.context->lower.solver, l.fallback);
       }
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector2d tau = plant.ActuatorScale(i, t) * fleet[i].thrust();

@@ -17,7 +17,11 @@ namespace usvdmpc {
 class Plant {
  public:
   // Initial poses and velocities from the scenario (SPEC §15 `initial`);
-  // gusts from the trial's stream (seed, trial, gust, vessel, step).
+  // gusts from the trial's stream (seed, trial, gust, vessel, step). Hull i
+  // moves by *hulls[i] (a mixed fleet) or, in the second form, every hull by
+  // `model`; the models must outlive the plant.
+  Plant(const Scenario& scenario, std::vector<const VesselModel*> hulls, uint64_t seed,
+        uint64_t trial);
   Plant(const Scenario& scenario, const VesselModel& model, uint64_t seed, uint64_t trial);
 
   int size() const { return static_cast<int>(vessels_.size()); }
@@ -56,7 +60,7 @@ class Plant {
     Eigen::Vector2d gust = Eigen::Vector2d::Zero();
   };
   const Scenario& s_;
-  const VesselModel& model_;
+  std::vector<const VesselModel*> hulls_;
   uint64_t seed_, trial_;
   std::vector<Hull> vessels_;
 };

@@ -234,6 +234,26 @@ struct ControllerConfig {
   double damping_error = 0.0;  // every damping coefficient
 };
 
+// One class of a mixed fleet (scenario `vessels`, experiments/README.md
+// "Mixed fleets"): the vessels it lists get their own hull preset, a hull
+// perturbed from that preset, their own controller model and their own
+// layer bounds; every other vessel keeps the fleet-wide values. Resolved on
+// load: every field below holds the value in force for the class.
+struct HullPerturbation {
+  double mass_error = 0.0;     // the hull's mass and added mass times 1 + this
+  double inertia_error = 0.0;  // I_z and N_rdot
+  double damping_error = 0.0;  // every damping coefficient
+  bool none() const { return mass_error == 0.0 && inertia_error == 0.0 && damping_error == 0.0; }
+};
+struct VesselClassConfig {
+  std::vector<int> ids;  // 1-based, ascending; each vessel in one class at most
+  std::string vessel;    // the hulls' preset
+  HullPerturbation hull;
+  ControllerConfig controller;
+  std::array<double, 3> upper_input_min{}, upper_input_max{};
+  std::array<double, 2> lower_input_min{}, lower_input_max{};
+};
+
 struct SuccessConfig {
   double tolerance = 0.1;
   int hold = 3;
@@ -275,12 +295,21 @@ struct Scenario {
   NetworkConfig network;
   std::vector<FaultConfig> faults;
   ControllerConfig controller;
+  // Mixed fleets: classes of vessels apart from the fleet-wide values above
+  // (empty: every vessel is `vessel`, with `controller` and the layers' bounds).
+  std::vector<VesselClassConfig> vessel_classes;
   SuccessConfig success;
 
   int num_vessels() const { return static_cast<int>(offsets.size()); }
   double integrator_step() const { return integrator_dt ? *integrator_dt : dt / 20.0; }
   int lower_np() const { return lower.np ? *lower.np : horizon.np; }
   int lower_nc() const { return lower.nc ? *lower.nc : horizon.nc; }
+  // The class of vessel i (0-based) in vessel_classes, or -1: the fleet-wide
+  // values.
+  int ClassOf(int i) const;
+  // The scenario as class k sees it: its preset, controller and bounds in
+  // the fleet-wide fields, no classes (k = -1: a copy without classes).
+  Scenario ForClass(int k) const;
 };
 
 }  // namespace usvdmpc

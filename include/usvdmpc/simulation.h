@@ -106,12 +106,15 @@ class TrialWorkspace {
   TrialWorkspace(const TrialWorkspace&) = delete;
   TrialWorkspace& operator=(const TrialWorkspace&) = delete;
 
-  UpperLayerSolver& upper(const UpperLayerOptions& options);
-  LowerLayerSolver& lower(const VesselModel& model, const LowerLayerOptions& options);
+  // The solvers of slot `slot`: one per class of a mixed fleet (slot 0 the
+  // fleet-wide vessels), each reused while its options stay the same.
+  UpperLayerSolver& upper(const UpperLayerOptions& options, int slot = 0);
+  LowerLayerSolver& lower(const VesselModel& model, const LowerLayerOptions& options,
+                          int slot = 0);
 
  private:
-  std::unique_ptr<UpperLayerSolver> upper_;
-  std::unique_ptr<LowerLayerSolver> lower_;
+  std::vector<std::unique_ptr<UpperLayerSolver>> upper_;
+  std::vector<std::unique_ptr<LowerLayerSolver>> lower_;
 };
 
 class FleetSimulation {
