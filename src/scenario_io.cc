@@ -1083,29 +1083,23 @@ class ScenarioParser {
         c.lower_input_max[i] = own ? preset.tau_max[i] : s->lower.input_max[i];
       }
       if (const json* x = Find(e, "upper")) {
-        const std::string section = Child(path, "upper");
-        CheckKeys(*x, section, {"input_min", "input_max"});
-        if (const json* b = Find(*x, "input_min")) {
-          c.upper_input_min = Vector<3>(*b, Child(section, "input_min"));
-        }
-        if (const json* b = Find(*x, "input_max")) {
-          c.upper_input_max = Vector<3>(*b, Child(section, "input_max"));
-        }
-        CheckBounds(c.upper_input_min, c.upper_input_max, section);
+        ParseClassBounds(*x, Child(path, "upper"), &c.upper_input_min, &c.upper_input_max);
       }
       if (const json* x = Find(e, "lower")) {
-        const std::string section = Child(path, "lower");
-        CheckKeys(*x, section, {"input_min", "input_max"});
-        if (const json* b = Find(*x, "input_min")) {
-          c.lower_input_min = Vector<2>(*b, Child(section, "input_min"));
-        }
-        if (const json* b = Find(*x, "input_max")) {
-          c.lower_input_max = Vector<2>(*b, Child(section, "input_max"));
-        }
-        CheckBounds(c.lower_input_min, c.lower_input_max, section);
+        ParseClassBounds(*x, Child(path, "lower"), &c.lower_input_min, &c.lower_input_max);
       }
       s->vessel_classes.push_back(std::move(c));
     }
+  }
+
+  // A class's `upper` or `lower`: its input bounds alone.
+  template <std::size_t K>
+  void ParseClassBounds(const json& v, const std::string& section, std::array<double, K>* lo,
+                        std::array<double, K>* hi) const {
+    CheckKeys(v, section, {"input_min", "input_max"});
+    if (const json* b = Find(v, "input_min")) *lo = Vector<K>(*b, Child(section, "input_min"));
+    if (const json* b = Find(v, "input_max")) *hi = Vector<K>(*b, Child(section, "input_max"));
+    CheckBounds(*lo, *hi, section);
   }
 
   void ParseSuccess(const json& v, SuccessConfig* c) const {

@@ -59,6 +59,11 @@ expect_bad bad_safety "paper.json: success.safety_distance" "$src/experiments/pa
   --set success.safety_distance=-0.5
 expect_bad bad_fail_on_collision "paper.json: success.fail_on_collision" \
   "$src/experiments/paper.json" --set success.fail_on_collision=1
+# Mixed fleets: a vessel in two classes, presets of two length units.
+expect_bad class_overlap "paper.json: vessels[1].ids" "$src/experiments/paper.json" \
+  --set 'vessels=[{"ids": [2, 3]}, {"ids": {"from": 3}}]'
+expect_bad class_unit "paper.json: vessels[0].vessel" "$src/experiments/paper.json" \
+  --set 'vessels=[{"ids": [1], "vessel": "cybership2"}]'
 # Network conditions: the path of the bad key, exit 2 (experiments/README.md).
 expect_bad latency_range "paper.json: network.latency.max" "$src/experiments/paper.json" \
   --set 'network.latency={"min": 3, "max": 1}'

@@ -273,5 +273,31 @@ TEST(MixedFleetTest, WorkspaceReuseAcrossClassesChangesNothing) {
   EXPECT_NE(plain.formation_error, mixed_alone.formation_error);
 }
 
+// experiments/mixed_fleet.json's claims (top-level README, "Operating
+// conditions"): four kinds of CyberShip II hull under the two link faults
+// keep the formation in band, both faults declared at onset, no false alarm.
+TEST(MixedFleetTest, TheReadyMixedFleetKeepsItsFormationThroughTheFaults) {
+  const json doc = ReadJsonFile(USVDMPC_SOURCE_DIR "/experiments/mixed_fleet.json");
+  const Scenario s = ScenarioFromJson(doc, "mixed_fleet.json");
+  ASSERT_EQ(s.vessel_classes.size(), 4u);
+  TrialWorkspace ws;
+  const TrialResult r = RunDoc(doc, &ws, false);
+  const TrialMetrics& m = r.metrics;
+  ASSERT_TRUE(m.converged_step.has_value());
+  EXPECT_LE(*m.converged_step, s.success.settle_within);
+  EXPECT_EQ(m.false_alarms, 0);
+  ASSERT_EQ(m.faults.size(), 2u);
+  for (const FaultMetrics& f : m.faults) {
+    EXPECT_TRUE(f.detected);
+    EXPECT_EQ(f.detection_delay, 0);
+  }
+  EXPECT_TRUE(m.success);
+  // The perturbed hulls matter: the same file without its classes is
+  // another trial.
+  json plain = doc;
+  plain.erase("vessels");
+  EXPECT_NE(RunDoc(plain, &ws, false).formation_error, r.formation_error);
+}
+
 }  // namespace
 }  // namespace usvdmpc

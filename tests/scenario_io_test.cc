@@ -76,10 +76,11 @@ TEST(ScenarioDefaultsTest, HasEveryKeyOfTheSpec) {
   for (const char* key : {"name", "steps", "dt", "plant", "vessel", "length_unit", "integrator_dt",
                           "algorithm", "horizon", "upper", "lower", "reference", "formation",
                           "initial", "topology", "pv", "disturbance", "sensing", "network",
-                          "faults", "controller", "success"}) {
+                          "faults", "controller", "vessels", "success"}) {
     EXPECT_TRUE(d.contains(key)) << key;
   }
-  EXPECT_EQ(d.size(), 22u);
+  EXPECT_EQ(d.size(), 23u);
+  EXPECT_EQ(d["vessels"], json::array());  // no mixed-fleet class
   // The vessel preset's, and the generators unset.
   EXPECT_TRUE(d["length_unit"].is_null());
   EXPECT_TRUE(d["lower"]["input_reference"].is_null());
@@ -134,11 +135,13 @@ TEST(ScenarioFromJsonTest, DefaultsRoundTrip) {
   // versa, but the generators' keys: a resolved document lists the offsets,
   // edges and poses they make, and the network's latency, burst and
   // out_of_order, written only when set (so that documents without them
-  // read as before).
-  EXPECT_EQ(resolved.size(), ScenarioDefaults().size());
+  // read as before), and likewise `vessels`, the classes of a mixed fleet.
+  EXPECT_EQ(resolved.size() + 1, ScenarioDefaults().size());
+  EXPECT_FALSE(resolved.contains("vessels"));
   const std::map<std::string, size_t> generators = {
       {"formation", 3}, {"initial", 1}, {"topology", 1}, {"network", 3}};
   for (const auto& item : ScenarioDefaults().items()) {
+    if (item.key() == "vessels") continue;
     ASSERT_TRUE(resolved.contains(item.key())) << item.key();
     if (item.value().is_object()) {
       const size_t extra = generators.count(item.key()) ? generators.at(item.key()) : 0;
