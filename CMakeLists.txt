@@ -5,6 +5,7 @@ option(USVDMPC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(USVDMPC_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
 option(USVDMPC_SANITIZERS "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(USVDMPC_BUILD_FUZZERS "Build the readers' libFuzzer target with clang, when clang is found" ON)
+option(USVDMPC_JEMALLOC "Link the CLI and the benchmarks against jemalloc when it is found (never with the sanitizers)" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -30,6 +31,22 @@ endif()
 message(STATUS "usvdmpc: NLopt ${NLopt_VERSION} (${USVDMPC_NLOPT_TARGET})")
 # Optional: sweeps over MPI ranks (`usvdmpc sweep --mpi`).
 find_package(MPI COMPONENTS CXX)
+
+# The allocator of the CLI and the benchmarks (bench/README.md, "Allocator"):
+# jemalloc when found. Ceres allocates 100-250 blocks per layer solve, and
+# glibc's malloc and free took 12-15% of a small solve. Off under the
+# sanitizers, which replace malloc themselves; the library never links it.
+set(USVDMPC_JEMALLOC_FOUND OFF)
+if(USVDMPC_JEMALLOC AND NOT USVDMPC_SANITIZERS)
+  find_library(USVDMPC_JEMALLOC_LIBRARY NAMES jemalloc)
+  find_path(USVDMPC_JEMALLOC_INCLUDE_DIR jemalloc/jemalloc.h)
+  if(USVDMPC_JEMALLOC_LIBRARY AND USVDMPC_JEMALLOC_INCLUDE_DIR)
+    set(USVDMPC_JEMALLOC_FOUND ON)
+    message(STATUS "usvdmpc: jemalloc found (${USVDMPC_JEMALLOC_LIBRARY}): the CLI and benchmarks use it")
+  else()
+    message(STATUS "usvdmpc: jemalloc not found (libjemalloc-dev): the CLI and benchmarks use glibc's malloc")
+  endif()
+endif()
 
 set(USVDMPC_WARNINGS -Wall -Wextra -Wpedantic -Wshadow)
 if(USVDMPC_SANITIZERS)
@@ -91,6 +108,9 @@ if(TARGET glog::glog)
   target_link_libraries(usvdmpc_cli PRIVATE glog::glog)
 endif()
 target_compile_options(usvdmpc_cli PRIVATE ${USVDMPC_WARNINGS})
+if(USVDMPC_JEMALLOC_FOUND)
+  target_link_libraries(usvdmpc_cli PRIVATE ${USVDMPC_JEMALLOC_LIBRARY})
+endif()
 
 if(USVDMPC_BUILD_TESTS)
   enable_testing()

@@ -7,6 +7,12 @@ add_executable(usvdmpc_bench
 target_link_libraries(usvdmpc_bench PRIVATE
   usvdmpc::usvdmpc usvdmpc_testing benchmark::benchmark OpenMP::OpenMP_CXX)
 target_compile_options(usvdmpc_bench PRIVATE ${USVDMPC_WARNINGS})
+if(USVDMPC_JEMALLOC_FOUND)
+  # The allocation counter (bench_support.cc) forwards to jemalloc.
+  target_link_libraries(usvdmpc_bench PRIVATE ${USVDMPC_JEMALLOC_LIBRARY})
+  target_include_directories(usvdmpc_bench PRIVATE ${USVDMPC_JEMALLOC_INCLUDE_DIR})
+  target_compile_definitions(usvdmpc_bench PRIVATE USVDMPC_BENCH_JEMALLOC=1)
+endif()
 # The instances are recorded from the shipped paper fault scenario, found by
 # absolute path so that the binary runs from any directory.
 target_compile_definitions(usvdmpc_bench PRIVATE

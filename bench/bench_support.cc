@@ -44,16 +44,72 @@ const std::vector<LowerLayerProblem>& LowerInstances(int np) { return Recorded(n
 
 }  // namespace usvdmpc::bench
 
-// Counting allocator: glibc lets a program interpose malloc and forward to
-// __libc_malloc, which the matching free() accepts. The counter is a plain
-// thread_local (initial-exec TLS in the executable: no allocation to make it).
-// Not under AddressSanitizer, which interposes malloc itself.
+// Counting allocator: the executable interposes malloc, calloc and realloc
+// and forwards them to the allocator whose free() the process uses: glibc's
+// __libc_* functions, or with jemalloc linked (CMakeLists.txt) its
+// non-standard API. The counter is a plain thread_local (initial-exec TLS in
+// the executable: no allocation to make it). Not under AddressSanitizer,
+// which interposes malloc itself.
+#if defined(USVDMPC_BENCH_JEMALLOC)
+#include <jemalloc/jemalloc.h>
+
+#include <limits>
+#include <new>
+#endif
 #if defined(__GLIBC__) && !defined(__SANITIZE_ADDRESS__)
 namespace {
 thread_local uint64_t tls_allocations = 0;
 }  // namespace
 
 extern "C" {
+#if defined(USVDMPC_BENCH_JEMALLOC)
+// mallocx and rallocx leave size 0 undefined: it is one byte here, as
+// malloc(0) returns a unique pointer; realloc(p, 0) frees p.
+void* malloc(size_t size) {
+  ++tls_allocations;
+  return mallocx(size == 0 ? 1 : size, 0);
+}
+void* calloc(size_t count, size_t size) {
+  ++tls_allocations;
+  if (size != 0 && count > std::numeric_limits<size_t>::max() / size) return nullptr;
+  const size_t bytes = count * size;
+  return mallocx(bytes == 0 ? 1 : bytes, MALLOCX_ZERO);
+}
+void* realloc(void* ptr, size_t size) {
+  ++tls_allocations;
+  if (ptr == nullptr) return mallocx(size == 0 ? 1 : size, 0);
+  if (size == 0) {
+    dallocx(ptr, 0);
+    return nullptr;
+  }
+  return rallocx(ptr, size, 0);
+}
+}  // extern "C"
+
+// jemalloc also replaces operator new and delete (libjemalloc's C++ part),
+// which would bypass the counter: the same calls, counted. The aligned
+// forms stay jemalloc's own (uncounted, as glibc's aligned_alloc is).
+void* operator new(std::size_t size) {
+  void* p = malloc(size);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+void* operator new[](std::size_t size) { return ::operator new(size); }
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept { return malloc(size); }
+void* operator new[](std::size_t size, const std::nothrow_t&) noexcept { return malloc(size); }
+void operator delete(void* p) noexcept {
+  if (p != nullptr) dallocx(p, 0);
+}
+void operator delete[](void* p) noexcept { ::operator delete(p); }
+void operator delete(void* p, std::size_t size) noexcept {
+  if (p != nullptr) sdallocx(p, size == 0 ? 1 : size, 0);
+}
+void operator delete[](void* p, std::size_t size) noexcept { ::operator delete(p, size); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { ::operator delete(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { ::operator delete(p); }
+
+extern "C" {
+#else
 void* __libc_malloc(size_t size);
 void* __libc_calloc(size_t count, size_t size);
 void* __libc_realloc(void* ptr, size_t size);
@@ -70,6 +126,7 @@ void* realloc(void* ptr, size_t size) {
   ++tls_allocations;
   return __libc_realloc(ptr, size);
 }
+#endif
 }  // extern "C"
 
 uint64_t usvdmpc::bench::ThreadAllocationCount() { return tls_allocations; }

@@ -13,6 +13,8 @@ packages=(
   libopenmpi-dev openmpi-bin
   # The readers' libFuzzer target (tests/fuzz/, ctest -L fuzz).
   clang-14 libclang-rt-14-dev
+  # The CLI's and benchmarks' allocator (bench/README.md, "Allocator").
+  libjemalloc-dev
 )
 
 missing=()

@@ -243,6 +243,7 @@ json SweepSummaryJson(const SweepSpec& spec,
                {"build_type", BuildType()},
                {"ceres_version", CeresVersion()},
                {"eigen_version", EigenVersion()},
+               {"allocator", AllocatorName()},
                {"threads", info.threads},
                {"ranks", info.ranks},
                {"trials", trials},
@@ -464,7 +465,9 @@ json MergeSummaries(const std::vector<json>& summaries, const std::vector<std::s
                            {"threads", meta.value("threads", 0)},
                            {"trials_run", meta.value("trials_run", 0LL)},
                            {"wall_seconds", meta.contains("wall_seconds") ? meta["wall_seconds"] : json(nullptr)},
-                           {"git_commit", meta.value("git_commit", "")}});
+                           {"git_commit", meta.value("git_commit", "")},
+                           // Whose malloc timed the shard's trials.
+                           {"allocator", meta.value("allocator", json(nullptr))}});
     for (size_t c = 0; c < cells.size(); ++c) {
       const json& cell = s["cells"][c];
       const std::string path = "cells[" + std::to_string(c) + "]";

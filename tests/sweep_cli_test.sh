@@ -101,6 +101,12 @@ check "kill -9 then --resume: trials.jsonl equals the uninterrupted run" 'cmp -s
 resumed=$("$py" -c 'import json,sys; print(json.load(open(sys.argv[1]))["meta"]["trials_resumed"])' "$tmp/kill.json")
 check "kill -9: the resume kept the $complete_lines complete lines ($resumed)" '[[ $resumed -eq $complete_lines ]]'
 
+# The summary names the malloc that timed it: jemalloc exactly when the CLI
+# links it (CMakeLists.txt, USVDMPC_JEMALLOC).
+allocator=$("$py" -c 'import json,sys; print(json.load(open(sys.argv[1]))["meta"]["allocator"])' "$tmp/kill.json")
+if ldd "$cli" | grep -q libjemalloc; then linked=jemalloc; else linked=glibc; fi
+check "meta.allocator is the linked malloc ($allocator, $linked)" '[[ $allocator == "$linked" ]]'
+
 # The same, deterministically: the file ends in the middle of a line. The
 # resume must cut those bytes before appending, or its first appended line
 # is glued to them and lost from trials.jsonl.
