@@ -192,6 +192,13 @@ int Scenario::ClassOf(int i) const {
   return -1;
 }
 
+bool Scenario::HasFleetWideVessels() const {
+  for (int i = 0; i < num_vessels(); ++i) {
+    if (ClassOf(i) < 0) return true;
+  }
+  return false;
+}
+
 Scenario Scenario::ForClass(int k) const {
   Scenario out = *this;
   out.vessel_classes.clear();

@@ -1135,7 +1135,7 @@ class ScenarioParser {
   // controller model that needs shorter steps (CyberShip II: 0.25 s) cannot
   // use it at this period.
   void CheckLowerSolver(const Scenario& s) const {
-    CheckLowerSolverFor(s, s.controller.vessel.value_or(s.vessel), "");
+    if (s.HasFleetWideVessels()) CheckLowerSolverFor(s, s.controller.vessel.value_or(s.vessel), "");
     for (std::size_t k = 0; k < s.vessel_classes.size(); ++k) {
       const VesselClassConfig& c = s.vessel_classes[k];
       CheckLowerSolverFor(s, c.controller.vessel.value_or(c.vessel),
@@ -1180,7 +1180,10 @@ class ScenarioParser {
       const double max_step = MakeVesselModel(vessel).max_prediction_step_s;
       if (max_step > 0.0) m = std::max(m, std::ceil(lower_period / max_step - 1e-9));
     };
-    steps_of(s.vessel);
+    if (s.HasFleetWideVessels()) {
+      steps_of(s.vessel);
+      steps_of(s.controller.vessel.value_or(s.vessel));
+    }
     for (const VesselClassConfig& c : s.vessel_classes) {
       steps_of(c.vessel);
       steps_of(c.controller.vessel.value_or(c.vessel));
@@ -1798,8 +1801,7 @@ std::vector<std::string> ScenarioWarnings(const Scenario& s) {
   char text[320];
   // The fleet-wide vessels (when some vessel is in no class), then each class.
   std::set<std::string> warned;  // presets whose hull was named already
-  bool fleet_wide = false;
-  for (int i = 0; i < s.num_vessels(); ++i) fleet_wide = fleet_wide || s.ClassOf(i) < 0;
+  const bool fleet_wide = s.HasFleetWideVessels();
   for (int k = fleet_wide ? -1 : 0; k < static_cast<int>(s.vessel_classes.size()); ++k) {
     const std::string vessel = k < 0 ? s.vessel : s.vessel_classes[k].vessel;
     const double surge_max = k < 0 ? s.upper.input_max[0] : s.vessel_classes[k].upper_input_max[0];
@@ -1824,6 +1826,27 @@ std::vector<std::string> ScenarioWarnings(const Scenario& s) {
   }
   return out;
 }
+
+namespace {
+
+// lower.input_reference as a resolved document states it: the file's
+// reading, else the one of the controller model's preset (SPEC §10). When
+// the classes of a mixed fleet have controller presets of different default
+// readings it stays null (unset), so that each class takes its own again
+// when the document is read back.
+json ResolvedInputReference(const Scenario& s) {
+  if (s.lower.input_reference) return ToString(*s.lower.input_reference);
+  const auto reading = [](const ControllerConfig& c, const std::string& vessel) {
+    return MakeVesselModel(c.vessel.value_or(vessel)).input_reference;
+  };
+  const InputReference fleet = reading(s.controller, s.vessel);
+  for (const VesselClassConfig& c : s.vessel_classes) {
+    if (reading(c.controller, c.vessel) != fleet) return nullptr;
+  }
+  return ToString(fleet);
+}
+
+}  // namespace
 
 json ScenarioToJson(const Scenario& s) {
   const auto list2 = [](const std::vector<std::array<double, 2>>& v) {
@@ -1864,9 +1887,7 @@ json ScenarioToJson(const Scenario& s) {
                   {"substeps", s.lower.substeps},
                   {"reference", ToString(s.lower.reference)},
                   // Resolved: the preset's reading unless the scenario sets one.
-                  {"input_reference",
-                   ToString(s.lower.input_reference ? *s.lower.input_reference
-                                                    : MakeVesselModel(s.vessel).input_reference)},
+                  {"input_reference", ResolvedInputReference(s)},
                   {"np", s.lower_np()},
                   {"nc", s.lower_nc()},
                   {"solver", ToString(s.lower.solver)}};

@@ -140,6 +140,45 @@ TEST(MixedFleetTest, ResolvedDocumentsRoundTripAndOmitTheKeyWithoutClasses) {
   EXPECT_EQ(ScenarioToJson(ScenarioFromJson(doc, "resolved.json")), doc);
 }
 
+// The resolved document of a run is the scenario it ran: read back, it runs
+// the same trial, also when a class's controller model comes from a preset
+// with another default tau_eq reading (paper: zero, CyberShip II: steady
+// state), and when the fleet-wide controller's does.
+TEST(MixedFleetTest, AResolvedDocumentRunsTheSameTrial) {
+  json doc = ReadJsonFile(USVDMPC_SOURCE_DIR "/experiments/cybership2.json");
+  doc["steps"] = 15;
+  TrialWorkspace ws;
+  json by_class = doc;
+  by_class["vessels"] = json::parse(R"([{"ids": [6], "controller": {"vessel": "paper"}}])");
+  json fleet_wide = doc;
+  fleet_wide["controller"] = {{"vessel", "paper"}};
+  for (const json& d : {by_class, fleet_wide}) {
+    const Scenario s = ScenarioFromJson(d, "m.json");
+    const json resolved = ScenarioToJson(s);
+    const TrialResult first = RunDoc(d, &ws, false);
+    const TrialResult again = RunDoc(resolved, &ws, false);
+    EXPECT_EQ(first.formation_error, again.formation_error) << resolved.dump();
+  }
+  EXPECT_TRUE(ScenarioToJson(ScenarioFromJson(by_class, "m.json"))["lower"]["input_reference"]
+                  .is_null());
+  EXPECT_EQ(ScenarioToJson(ScenarioFromJson(fleet_wide, "m.json"))["lower"]["input_reference"],
+            ToString(MakeVesselModel("paper").input_reference));
+}
+
+// The fleet-wide values are checked only where some vessel has them: a fleet
+// whose every vessel predicts with the paper's model may use the reference
+// lower solver at a period CyberShip II's model would refuse.
+TEST(MixedFleetTest, OnlyTheModelsInUseAreCheckedAgainstTheReferenceSolver) {
+  json doc = ReadJsonFile(USVDMPC_SOURCE_DIR "/experiments/cybership2.json");
+  doc["lower"]["substeps"] = 1;
+  doc["lower"]["solver"] = "reference";
+  EXPECT_EQ(ErrorPath(doc.dump()), "lower.solver");
+  doc["vessels"] = json::parse(R"([{"ids": {}, "controller": {"vessel": "paper"}}])");
+  EXPECT_EQ(ErrorPath(doc.dump()), "");
+  doc["vessels"][0]["ids"] = json::parse(R"({"from": 2})");
+  EXPECT_EQ(ErrorPath(doc.dump()), "lower.solver");  // the leader keeps CyberShip II's
+}
+
 TEST(MixedFleetTest, SetReachesClassKeysAndBoundsStartFromTheClasssOwn) {
   json doc = json::object();
   SetScenarioPath(&doc, "vessels[0].ids", json::array({2, 3}), "--set");

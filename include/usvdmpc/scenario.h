@@ -307,6 +307,8 @@ struct Scenario {
   // The class of vessel i (0-based) in vessel_classes, or -1: the fleet-wide
   // values.
   int ClassOf(int i) const;
+  // Some vessel is in no class (it has the fleet-wide values).
+  bool HasFleetWideVessels() const;
   // The scenario as class k sees it: its preset, controller and bounds in
   // the fleet-wide fields, no classes (k = -1: a copy without classes).
   Scenario ForClass(int k) const;
