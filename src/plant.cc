@@ -14,10 +14,6 @@ namespace {
 Eigen::Vector3d ToVector(const std::array<double, 3>& a) { return {a[0], a[1], a[2]}; }
 }  // namespace
 
-Plant::Plant(const Scenario& s, const VesselModel& model, uint64_t seed, uint64_t trial)
-    : Plant(s, std::vector<const VesselModel*>(static_cast<std::size_t>(s.num_vessels()), &model),
-            seed, trial) {}
-
 Plant::Plant(const Scenario& s, std::vector<const VesselModel*> hulls, uint64_t seed,
              uint64_t trial)
     : s_(s), hulls_(std::move(hulls)), seed_(seed), trial_(trial), vessels_(s.num_vessels()) {

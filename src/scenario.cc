@@ -202,7 +202,6 @@ bool Scenario::HasFleetWideVessels() const {
 Scenario Scenario::ForClass(int k) const {
   Scenario out = *this;
   out.vessel_classes.clear();
-  if (k < 0) return out;
   const VesselClassConfig& c = vessel_classes[static_cast<std::size_t>(k)];
   out.vessel = c.vessel;
   out.controller = c.controller;

@@ -2037,14 +2037,16 @@ void SetScenarioPath(json* doc,
     const PathSegment& segment = segments[i];
     if (segment.is_index) {
       if (!node->is_array()) {
+        // A mixed-fleet class's bound starts from the class's own (null: no such bound).
+        const json class_bound = node->is_null() ? ClassBound(result, prefix) : json();
         if (prefix == "initial.velocities" &&
             (node->is_null() || (node->is_string() && node->get<std::string>() == "uniform"))) {
           *node = UniformVelocities(result);
         } else if (node->is_null() && IsPresetBound(prefix)) {
           // The bounds default to the vessel preset's, not the paper's.
           *node = PresetBound(result, prefix);
-        } else if (node->is_null() && !ClassBound(result, prefix).is_null()) {
-          *node = ClassBound(result, prefix);
+        } else if (!class_bound.is_null()) {
+          *node = class_bound;
         } else if (!node->is_null()) {
           throw InputError(source, prefix, "is not a list (it is " + Describe(*node) + ")");
         } else if (defaults && defaults->is_array()) {

@@ -104,10 +104,17 @@ std::vector<std::unique_ptr<VesselClass>> MakeClasses(const Scenario& s, TrialWo
   return classes;
 }
 
-std::vector<const VesselModel*> Hulls(const Scenario& s,
-                                      const std::vector<std::unique_ptr<VesselClass>>& classes) {
+// The class of each vessel: classes[0] for the fleet-wide ones.
+std::vector<VesselClass*> ClassPerVessel(const Scenario& s,
+                                         const std::vector<std::unique_ptr<VesselClass>>& classes) {
+  std::vector<VesselClass*> out;
+  for (int i = 0; i < s.num_vessels(); ++i) out.push_back(classes[s.ClassOf(i) + 1].get());
+  return out;
+}
+
+std::vector<const VesselModel*> Hulls(const std::vector<VesselClass*>& class_of) {
   std::vector<const VesselModel*> hulls;
-  for (int i = 0; i < s.num_vessels(); ++i) hulls.push_back(&classes[s.ClassOf(i) + 1]->hull);
+  for (const VesselClass* c : class_of) hulls.push_back(&c->hull);
   return hulls;
 }
 
@@ -141,12 +148,12 @@ struct FleetSimulation::Impl {
       : s(scenario),
         options(opts),
         classes(MakeClasses(scenario, ws)),
+        class_of(ClassPerVessel(scenario, classes)),
         context(*classes[0]->context),
-        plant(scenario, Hulls(scenario, classes), opts.seed, opts.trial_index),
+        plant(scenario, Hulls(class_of), opts.seed, opts.trial_index),
         sensing(scenario.sensing, opts.seed, opts.trial_index),
         network(scenario, opts.seed, opts.trial_index) {
     n = s.num_vessels();
-    for (int i = 0; i < n; ++i) class_of.push_back(classes[s.ClassOf(i) + 1].get());
     solved.assign(n, {false, false});
     measured_pose.resize(n);
     measured_nu.resize(n);

@@ -18,11 +18,10 @@ class Plant {
  public:
   // Initial poses and velocities from the scenario (SPEC §15 `initial`);
   // gusts from the trial's stream (seed, trial, gust, vessel, step). Hull i
-  // moves by *hulls[i] (a mixed fleet) or, in the second form, every hull by
-  // `model`; the models must outlive the plant.
+  // moves by *hulls[i] (one model per vessel: mixed fleets); the models must
+  // outlive the plant.
   Plant(const Scenario& scenario, std::vector<const VesselModel*> hulls, uint64_t seed,
         uint64_t trial);
-  Plant(const Scenario& scenario, const VesselModel& model, uint64_t seed, uint64_t trial);
 
   int size() const { return static_cast<int>(vessels_.size()); }
   const VesselState& state(int i) const { return vessels_[i].truth; }

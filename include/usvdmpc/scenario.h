@@ -309,8 +309,8 @@ struct Scenario {
   int ClassOf(int i) const;
   // Some vessel is in no class (it has the fleet-wide values).
   bool HasFleetWideVessels() const;
-  // The scenario as class k sees it: its preset, controller and bounds in
-  // the fleet-wide fields, no classes (k = -1: a copy without classes).
+  // The scenario as class k (0 <= k < vessel_classes.size()) sees it: its
+  // preset, controller and bounds in the fleet-wide fields, no classes.
   Scenario ForClass(int k) const;
 };
 
