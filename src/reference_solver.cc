@@ -282,17 +282,18 @@ BoxResult MinimizeBox(Model* model, const VectorXd& lo, const VectorXd& hi,
 
     ++result.iterations;
     const double decrease = f - f_trial;  // may be -rounding after a kFinal step
-    const double f_before = f;
     x.swap(ws->x_trial);
+    if (outcome == StepOutcome::kFinal ||
+        (undamped && decrease <= settings.relative_decrease_tolerance * std::abs(f))) {
+      // The last step: its cost is known, and linearizing there would only
+      // be thrown away (a third of a typical lower solve's work).
+      f = f_trial;
+      result.status = SolveStatus::kConverged;
+      break;
+    }
     f = model->Linearize(x, &ws->g, &ws->h, &ws->s);
     if (!std::isfinite(f) || !ws->g.allFinite()) {
       result.status = SolveStatus::kFailure;
-      break;
-    }
-    if (outcome == StepOutcome::kFinal ||
-        (undamped &&
-         decrease <= settings.relative_decrease_tolerance * std::abs(f_before))) {
-      result.status = SolveStatus::kConverged;
       break;
     }
   }
