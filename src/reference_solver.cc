@@ -685,7 +685,6 @@ class LowerModel {
     nu_.resize(np_ + 1);
     stages_.resize(np_);
     sens_.assign(static_cast<size_t>(np_ + 1) * nc_, Matrix32d::Zero());
-    g_blocks_.resize(nc_);
     wg_blocks_.resize(nc_);
     dw_const_.setZero();
     dw_const_.rightCols<2>() = model.M_inv * model.B;
@@ -838,16 +837,18 @@ class LowerModel {
     for (int k = np_ - 1; k >= 0; --k) {
       const int b = Block(k);
       const Matrix5d w = StepCurvature(stages_[k], mu);
+      // G_k's block column j is [S(k, j); [j = b] I]: its identity rows
+      // pick columns of W and rows of W G instead of multiplying by them.
       for (int j = 0; j <= b; ++j) {
-        Matrix52d& gj = g_blocks_[j];
-        gj.topRows<3>() = Sens(k, j);
-        gj.bottomRows<2>().setZero();
-        if (j == b) gj.bottomRows<2>().setIdentity();
-        wg_blocks_[j].noalias() = w * gj;
+        Matrix52d& wg = wg_blocks_[j];
+        wg.noalias() = w.leftCols<3>() * Sens(k, j);
+        if (j == b) wg += w.rightCols<2>();
       }
       for (int i = 0; i <= b; ++i) {
         for (int j = i; j <= b; ++j) {
-          s->block<2, 2>(2 * i, 2 * j).noalias() += g_blocks_[i].transpose() * wg_blocks_[j];
+          auto block = s->block<2, 2>(2 * i, 2 * j);
+          block.noalias() += Sens(k, i).transpose() * wg_blocks_[j].topRows<3>();
+          if (i == b) block += wg_blocks_[j].bottomRows<2>();
         }
       }
       if (k >= 1) {
@@ -905,7 +906,7 @@ class LowerModel {
   std::vector<Vector3d> nu_;
   std::vector<Rk4Stages> stages_;
   std::vector<Matrix32d> sens_;  // (np + 1) x nc blocks dnu(k)/dtau(j)
-  std::vector<Matrix52d> g_blocks_, wg_blocks_;
+  std::vector<Matrix52d> wg_blocks_;  // W_k G_k, block column j
   Vector3d sqrt_q_;
   Vector2d sqrt_r_;
 };
