@@ -42,6 +42,20 @@ const std::vector<UpperLayerProblem>& UpperInstances(int np, int neighbours) {
 
 const std::vector<LowerLayerProblem>& LowerInstances(int np) { return Recorded(np).lower; }
 
+size_t UpperSettledFrom(int np) {
+  // UpperBenchInstances: the followers' problems, step by step.
+  const RecordedProblems& r = Recorded(np);
+  return static_cast<size_t>(kStartupSteps) * static_cast<size_t>(r.num_vessels - 1);
+}
+
+size_t LowerSettledFrom(int np) {
+  // Solve order: the same number of lower problems at every step.
+  const RecordedProblems& r = Recorded(np);
+  return r.steps > 0 ? static_cast<size_t>(kStartupSteps) * (r.lower.size() /
+                                                              static_cast<size_t>(r.steps))
+                     : 0;
+}
+
 }  // namespace usvdmpc::bench
 
 // Counting allocator: the executable interposes malloc, calloc and realloc

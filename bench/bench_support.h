@@ -3,6 +3,7 @@
 // of heap allocations.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -23,6 +24,17 @@ const std::vector<UpperLayerProblem>& UpperInstances(int np, int neighbours);
 
 // Every lower problem of the trial.
 const std::vector<LowerLayerProblem>& LowerInstances(int np);
+
+// The recorded trial's start-up transient: its first steps, where the fleet
+// leaves its initial poses (a 1-rad heading error) on saturated inputs. At
+// N_p 20 these steps take Ceres 70-300 iterations per upper solve against at
+// most 7 from step 2 on (bench/README.md).
+constexpr int kStartupSteps = 2;
+
+// Index of the first instance after the start-up transient in
+// UpperInstances(np, *) and LowerInstances(np) (both are in step order).
+size_t UpperSettledFrom(int np);
+size_t LowerSettledFrom(int np);
 
 // Heap allocations (malloc, calloc, realloc, and so operator new) made by
 // this thread so far; 0 where the allocator cannot be counted (not glibc, or

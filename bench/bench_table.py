@@ -92,6 +92,43 @@ def main(path):
         state = "-" if value is None else ("ok" if value <= limit else "MISSED")
         print(f"  {label:<36} {fmt(value):>8}  {state}")
 
+    def run(name, key):
+        b = runs.get(name)
+        return b.get(key, b.get(key.replace("run_", ""))) if b else None
+
+    print("\nissue-12 goals (run times, the thread's CPU time where it was preempted)")
+    ratio_goals = {("Upper", 3): 5.0, ("Upper", 5): 3.0, ("Upper", 10): 2.0, ("Upper", 20): 2.0,
+                   ("Lower", 5): 2.0, ("Lower", 10): 2.0, ("Lower", 20): 2.0}
+    for (layer, np_), limit in ratio_goals.items():
+        suffix = "/2" if layer == "Upper" else ""
+        c = run(f"BM_{layer}Solve/{np_}{suffix}", "run_p50_us")
+        r = run(f"BM_{layer}Reference/{np_}{suffix}", "run_p50_us")
+        value = c / r if c and r else None
+        state = "-" if value is None else ("ok" if value <= limit else "MISSED")
+        print(f"  {layer.lower()} N_p {np_:<2} Ceres/floor p50 <= {limit:<3}   {fmt(value):>8}  {state}")
+    for family in ("UpperSolve", "UpperReference", "LowerSolve", "LowerReference"):
+        suffix = "/2" if family.startswith("Upper") else ""
+        for np_ in (3, 5, 10, 20):
+            name = f"BM_{family}/{np_}{suffix}"
+            p50_, p99_ = run(name, "run_p50_us"), run(name, "run_p99_us")
+            if not p50_ or p99_ is None:
+                continue
+            value = p99_ / p50_
+            state = "ok" if value <= 10.0 else "MISSED"
+            b = runs[name]
+            settled = ""
+            if b.get("settled_run_p50_us"):
+                settled = (f"  after start-up "
+                           f"{fmt(b['settled_run_p99_us'] / b['settled_run_p50_us'])}")
+            print(f"  {name:<24} p99/p50 <= 10 {fmt(value):>8}  {state}{settled}")
+    for np_ in (5, 20):
+        c, r = runs.get(f"BM_TrialHorizon/{np_}/0/0"), runs.get(f"BM_TrialHorizon/{np_}/0/1")
+        if c and r:
+            value = r["cpu_time"] / c["cpu_time"]
+            state = "ok" if np_ != 5 or value <= 0.45 else "MISSED"
+            print(f"  trial N_p {np_:<2} N_c 4, reference/Ceres CPU {'<= 0.45' if np_ == 5 else '':<7}"
+                  f" {fmt(value):>8}  {state if np_ == 5 else ''}")
+
     print("\np50 growth exponent in N_p (fit over N_p = 3, 5, 10, 20)")
     for family, suffix in [("UpperSolve", "/2"), ("UpperReference", "/2"),
                            ("LowerSolve", ""), ("LowerReference", "")]:

@@ -9,7 +9,10 @@
 // was preempted taken out (run_*_us, below), iterations_mean,
 // allocs_per_solve (heap allocations), instances, and for the reference
 // solvers us_per_iteration (solve time / iterations); items_per_second =
-// solves/s.
+// solves/s. settled_run_p50_us / settled_run_p99_us: the run-time
+// percentiles of the instances after the trial's start-up transient
+// (kStartupSteps, bench_support.h): at N_p 10 and 20 its few instances are
+// the whole-list p99 (bench/README.md).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -31,18 +34,20 @@ template <typename Solver, typename Problem, typename Solution>
 void RunSolves(benchmark::State& state,
                Solver* solver,
                const std::vector<Problem>& instances,
+               size_t settled_from,
                bool per_iteration) {
   Solution solution;
   // One untimed pass, as a sweep's workspace after its first trial: the
   // solver has built its problems and sized its buffers.
   for (const Problem& p : instances) solver->Solve(p, &solution);
 
-  std::vector<double> solve_us, run_us;
+  std::vector<double> solve_us, run_us, settled_run_us;
   int64_t iterations = 0;
   uint64_t allocations = 0;
   int64_t preempted = 0;
   for (auto _ : state) {
-    for (const Problem& p : instances) {
+    for (size_t index = 0; index < instances.size(); ++index) {
+      const Problem& p = instances[index];
       const uint64_t a0 = ThreadAllocationCount();
       // The thread's CPU clock is read outside the wall-clock window: it is
       // a system call (about 1.3-2.7 us here) and would inflate the solve.
@@ -61,6 +66,7 @@ void RunSolves(benchmark::State& state,
       solve_us.push_back(wall);
       if (c1 - c0 < wall) ++preempted;
       run_us.push_back(std::min(wall, c1 - c0));
+      if (index >= settled_from) settled_run_us.push_back(run_us.back());
       iterations += solution.iterations;
       benchmark::DoNotOptimize(solution.cost);
     }
@@ -81,6 +87,11 @@ void RunSolves(benchmark::State& state,
   state.counters["run_p50_us"] = run.p50;
   state.counters["run_p95_us"] = run.p95;
   state.counters["run_p99_us"] = run.p99;
+  if (!settled_run_us.empty()) {
+    const SampleSummary settled = Summarize(settled_run_us);
+    state.counters["settled_run_p50_us"] = settled.p50;
+    state.counters["settled_run_p99_us"] = settled.p99;
+  }
   state.counters["preempted_fraction"] = static_cast<double>(preempted) / n;
   state.counters["iterations_mean"] = static_cast<double>(iterations) / n;
   state.counters["allocs_per_solve"] = static_cast<double>(allocations) / n;
@@ -95,32 +106,32 @@ void BM_UpperSolve(benchmark::State& state) {
   const int np = static_cast<int>(state.range(0));
   const auto& instances = UpperInstances(np, static_cast<int>(state.range(1)));
   UpperLayerSolver solver(Recorded(np).upper_options);
-  RunSolves<UpperLayerSolver, UpperLayerProblem, UpperLayerSolution>(state, &solver, instances,
-                                                                     false);
+  RunSolves<UpperLayerSolver, UpperLayerProblem, UpperLayerSolution>(
+      state, &solver, instances, UpperSettledFrom(np), false);
 }
 
 void BM_UpperReference(benchmark::State& state) {
   const int np = static_cast<int>(state.range(0));
   const auto& instances = UpperInstances(np, static_cast<int>(state.range(1)));
   UpperReferenceSolver solver(Recorded(np).upper_options);
-  RunSolves<UpperReferenceSolver, UpperLayerProblem, UpperLayerSolution>(state, &solver, instances,
-                                                                         true);
+  RunSolves<UpperReferenceSolver, UpperLayerProblem, UpperLayerSolution>(
+      state, &solver, instances, UpperSettledFrom(np), true);
 }
 
 void BM_LowerSolve(benchmark::State& state) {
   const int np = static_cast<int>(state.range(0));
   const RecordedProblems& r = Recorded(np);
   LowerLayerSolver solver(r.model, r.lower_options);
-  RunSolves<LowerLayerSolver, LowerLayerProblem, LowerLayerSolution>(state, &solver, r.lower,
-                                                                     false);
+  RunSolves<LowerLayerSolver, LowerLayerProblem, LowerLayerSolution>(
+      state, &solver, r.lower, LowerSettledFrom(np), false);
 }
 
 void BM_LowerReference(benchmark::State& state) {
   const int np = static_cast<int>(state.range(0));
   const RecordedProblems& r = Recorded(np);
   LowerReferenceSolver solver(r.model, r.lower_options);
-  RunSolves<LowerReferenceSolver, LowerLayerProblem, LowerLayerSolution>(state, &solver, r.lower,
-                                                                         true);
+  RunSolves<LowerReferenceSolver, LowerLayerProblem, LowerLayerSolution>(
+      state, &solver, r.lower, LowerSettledFrom(np), true);
 }
 
 BENCHMARK(BM_UpperSolve)

@@ -126,9 +126,6 @@ class UpperLayerSolver {
   // (tests only) makes this solve fail. With options.solver == kReference
   // the reference solver (reference_solver.h) solves it; if it does not
   // converge, Ceres solves it again from the warm start and the solution's
-  // `fallback` is set. With options.solver == kReference
-  // the reference solver (reference_solver.h) solves it; if it does not
-  // converge, Ceres solves it again from the warm start and the solution's
   // `fallback` is set.
   void Solve(const UpperLayerProblem& problem,
              UpperLayerSolution* solution,
