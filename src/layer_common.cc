@@ -36,10 +36,15 @@ ceres::Solver::Options LayerSolverOptions(double function_tolerance, int max_ite
   // costs a full autodiff Jacobian, and with a coordinate pinned outside the
   // box the search fails its 20 trials and keeps the step anyway (measured:
   // 101 line-search Jacobians in an 8-iteration lower solve). With the
-  // active set of BoxedProblem nothing binding is left for it to do, so it
-  // is cut to its single, cost-only trial at step 1.
+  // active set of BoxedProblem nothing binding is left for it to do. Cut to
+  // one trial it could not change the step either (Armijo at step 1: taken
+  // as it is, or "failed" and the step kept, in Ceres 2.1's
+  // ArmijoLineSearch::DoSearch), yet cost a residual evaluation, a heap-
+  // allocated LineSearch and its clock reads per iteration (19 % of a lower
+  // solve at N_p 5, callgrind). Zero, allowed for TRUST_REGION, skips it:
+  // every step, and so every number, is the same.
   o.line_search_interpolation_type = ceres::QUADRATIC;
-  o.max_num_line_search_step_size_iterations = 1;
+  o.max_num_line_search_step_size_iterations = 0;
   o.function_tolerance = function_tolerance;
   o.max_num_iterations = max_iterations;
   o.num_threads = 1;
