@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <vector>
 
 #include "layer_common.h"
+#include "lower_residuals.h"
 #include "usvdmpc/reference_solver.h"
 
 namespace usvdmpc {
@@ -156,6 +158,68 @@ struct FlatDynamics {
     for (const Term& term : terms) out[term.row] += term.weight * m[term.monomial];
   }
 
+  // d nu_dot / d nu at nu (row-major 3 x 3). |x| is differentiated as
+  // Ceres' Jet abs is, with slope +1 at x = 0, so that the analytic Jacobian
+  // equals autodiff of Derivative there too.
+  void StateJacobian(const double* nu, double* jac) const {
+    const double u = nu[0], v = nu[1], r = nu[2];
+    const double su = u < 0.0 ? -1.0 : 1.0, sv = v < 0.0 ? -1.0 : 1.0, sr = r < 0.0 ? -1.0 : 1.0;
+    double dm[kMonomials][3] = {};
+    for (int t : monomials) {
+      double* g = dm[t];
+      switch (t) {
+        case 0:
+          g[0] = 1.0;
+          break;
+        case 1:
+          g[1] = 1.0;
+          break;
+        case 2:
+          g[2] = 1.0;
+          break;
+        case 3:  // v r
+          g[1] = r;
+          g[2] = v;
+          break;
+        case 4:  // r^2
+          g[2] = 2.0 * r;
+          break;
+        case 5:  // |u| u
+          g[0] = 2.0 * su * u;
+          break;
+        case 6:  // u^3
+          g[0] = 3.0 * u * u;
+          break;
+        case 7:  // u r
+          g[0] = r;
+          g[2] = u;
+          break;
+        case 8:  // |v| v
+          g[1] = 2.0 * sv * v;
+          break;
+        case 9:  // u v
+          g[0] = v;
+          g[1] = u;
+          break;
+        case 10:  // |r| r
+          g[2] = 2.0 * sr * r;
+          break;
+        case 11:  // |r| v
+          g[1] = sr * r;
+          g[2] = sr * v;
+          break;
+        default:  // |v| r
+          g[1] = sv * r;
+          g[2] = sv * v;
+          break;
+      }
+    }
+    for (int i = 0; i < 9; ++i) jac[i] = 0.0;
+    for (const Term& term : terms) {
+      for (int a = 0; a < 3; ++a) jac[3 * term.row + a] += term.weight * dm[term.monomial][a];
+    }
+  }
+
   // One classic RK4 step of length h with tau held.
   template <typename T>
   void Rk4Step(const T* tau, const Eigen::Vector3d& c, double h, T* nu) const {
@@ -220,7 +284,142 @@ struct LowerResidual {
   }
 };
 
+// The residuals of LowerResidual with an analytic Jacobian: forward
+// sensitivities S = d nu / d tau through each RK4 step (tau(b) held, b the
+// move-blocked input of the step),
+//   K_i = F(y_i) dY_i + G E_b,  dY_1 = S,  dY_2 = S + h/2 K_1,
+//   dY_3 = S + h/2 K_2,  dY_4 = S + h K_3,  S <- S + h/6 (K_1 + 2 K_2 + 2 K_3 + K_4),
+// with F = d nu_dot / d nu (FlatDynamics::StateJacobian), G = M^-1 B and E_b
+// the columns of tau(b); only the columns of tau(0..b) are nonzero. Rows:
+// sqrt(Q_d) S(k) for the tracking terms, sqrt(n_j R_d) on tau(j) for the
+// input terms. The residual values are the functor's, evaluated on doubles.
+template <int NC>
+class LowerCostFunction final : public ceres::CostFunction {
+ public:
+  LowerCostFunction(const LowerData* data, int residuals) : functor_{data} {
+    set_num_residuals(residuals);
+    mutable_parameter_block_sizes()->push_back(2 * NC);
+  }
+
+  bool Evaluate(double const* const* parameters,
+                double* residuals,
+                double** jacobians) const override {
+    const double* tau = parameters[0];
+    if (!functor_(tau, residuals)) return false;
+    if (jacobians == nullptr || jacobians[0] == nullptr) return true;
+    constexpr int n = 2 * NC;
+    const LowerData& d = *functor_.data;
+    const LowerLayerOptions& o = *d.options;
+    const LowerLayerProblem& p = *d.problem;
+    const FlatDynamics& f = *d.dynamics;
+    const double h = d.substep_s;
+    double* row = jacobians[0];
+    std::fill(row, row + num_residuals() * n, 0.0);
+    double nu[3] = {p.nu0[0], p.nu0[1], p.nu0[2]};
+    double sens[3][n] = {};
+    for (int k = 0; k < o.np; ++k) {
+      const int b = std::min(k, NC - 1);
+      const int cols = 2 * b + 2;  // tau(0..b)
+      for (int q = 0; q < o.prediction_substeps; ++q) {
+        Rk4Sensitivity(f, tau + 2 * b, 2 * b, cols, d.c, h, nu, sens);
+      }
+      for (int a = 0; a < 3; ++a, row += n) {
+        for (int i = 0; i < cols; ++i) row[i] = d.sqrt_Q[a] * sens[a][i];
+      }
+    }
+    for (int j = 0; j < NC; ++j) {
+      for (int a = 0; a < 2; ++a, row += n) row[2 * j + a] = d.sqrt_input_weight[j][a];
+    }
+    return true;
+  }
+
+ private:
+  // One RK4 step of nu and of the first `cols` columns of its sensitivity;
+  // tau(b) starts at column `first`.
+  static void Rk4Sensitivity(const FlatDynamics& f, const double* tk, int first, int cols,
+                             const Eigen::Vector3d& c, double h, double* nu,
+                             double (*sens)[2 * NC]) {
+    // The stage points as FlatDynamics::Rk4Step forms them.
+    const double step[4] = {0.0, 0.5 * h, 0.5 * h, h};
+    double input_part[3], y[3], k[4][3], jac[9];
+    double dy[3][2 * NC], dk[4][3][2 * NC];
+    f.InputPart(tk, c, input_part);
+    for (int stage = 0; stage < 4; ++stage) {
+      for (int a = 0; a < 3; ++a) {
+        if (stage == 0) {
+          y[a] = nu[a];
+          for (int i = 0; i < cols; ++i) dy[a][i] = sens[a][i];
+        } else {
+          y[a] = nu[a] + step[stage] * k[stage - 1][a];
+          for (int i = 0; i < cols; ++i) dy[a][i] = sens[a][i] + step[stage] * dk[stage - 1][a][i];
+        }
+      }
+      f.Derivative(y, input_part, k[stage]);
+      f.StateJacobian(y, jac);
+      for (int a = 0; a < 3; ++a) {
+        for (int i = 0; i < cols; ++i) {
+          dk[stage][a][i] =
+              jac[3 * a] * dy[0][i] + jac[3 * a + 1] * dy[1][i] + jac[3 * a + 2] * dy[2][i];
+        }
+      }
+      for (const FlatDynamics::InputTerm& it : f.input_terms) {
+        dk[stage][it.row][first + it.input] += it.weight;
+      }
+    }
+    for (int a = 0; a < 3; ++a) {
+      nu[a] += (h / 6.0) * (k[0][a] + 2.0 * (k[1][a] + k[2][a]) + k[3][a]);
+      for (int i = 0; i < cols; ++i) {
+        sens[a][i] +=
+            (h / 6.0) * (dk[0][a][i] + 2.0 * (dk[1][a][i] + dk[2][a][i]) + dk[3][a][i]);
+      }
+    }
+  }
+
+  LowerResidual<NC> functor_;
+};
+
 }  // namespace
+
+namespace internal {
+
+bool EvaluateLowerResiduals(const VesselModel& model,
+                            const LowerLayerOptions& options,
+                            const LowerLayerProblem& problem,
+                            const std::vector<double>& tau,
+                            LowerJacobian method,
+                            std::vector<double>* residuals,
+                            std::vector<double>* jacobian) {
+  const FlatDynamics dynamics(model);
+  LowerData data;
+  data.options = &options;
+  data.problem = &problem;
+  data.dynamics = &dynamics;
+  data.sqrt_Q = options.Q.cwiseSqrt();
+  data.sqrt_R = options.R.cwiseSqrt();
+  data.substep_s = options.dt_s / options.prediction_substeps;
+  std::vector<int> count(options.nc, 0);
+  for (int k = 0; k < options.np; ++k) ++count[std::min(k, options.nc - 1)];
+  for (int j = 0; j < options.nc; ++j) {
+    data.sqrt_input_weight.push_back((static_cast<double>(count[j]) * options.R).cwiseSqrt());
+  }
+  data.c = model.M_inv * problem.tau_d;
+  const int count_residuals = LowerResidualCount(options.np, options.nc);
+  std::unique_ptr<ceres::CostFunction> cost(
+      DispatchControlHorizon(options.nc, [&]<int NC>() -> ceres::CostFunction* {
+        if (method == LowerJacobian::kAnalytic) {
+          return new LowerCostFunction<NC>(&data, count_residuals);
+        }
+        return new ceres::AutoDiffCostFunction<LowerResidual<NC>, ceres::DYNAMIC, 2 * NC>(
+            new LowerResidual<NC>{&data}, count_residuals);
+      }));
+  residuals->assign(count_residuals, 0.0);
+  jacobian->assign(static_cast<size_t>(count_residuals) * tau.size(), 0.0);
+  const double* parameters[] = {tau.data()};
+  double* jacobians[] = {jacobian->data()};
+  return cost->Evaluate(parameters, residuals->data(), jacobians);
+}
+
+}  // namespace internal
 
 void LowerRollout(const VesselModel& model,
                   const LowerLayerOptions& o,
@@ -284,9 +483,7 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
   // The structure never changes: one problem for the life of the workspace.
   const int residuals = LowerResidualCount(options_.np, options_.nc);
   ceres::CostFunction* cost = internal::DispatchControlHorizon(options_.nc, [&]<int NC>() {
-    return static_cast<ceres::CostFunction*>(
-        new ceres::AutoDiffCostFunction<LowerResidual<NC>, ceres::DYNAMIC, 2 * NC>(
-            new LowerResidual<NC>{&im.data}, residuals));
+    return static_cast<ceres::CostFunction*>(new LowerCostFunction<NC>(&im.data, residuals));
   });
   std::vector<double> lo, hi;
   for (int k = 0; k < options_.nc; ++k) {
