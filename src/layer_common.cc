@@ -1,6 +1,7 @@
 #include "layer_common.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <stdexcept>
 
@@ -13,6 +14,35 @@ namespace {
 // problems one pass settles nearly every solve, and the start-up transients
 // at N_p = 20 (saturated inputs over a 40 s prediction) took up to four.
 constexpr int kMaxActiveSetPasses = 6;
+
+// The caller's cost with the Jacobian columns of the held coordinates
+// zeroed (BoxedProblem's comment).
+class HeldColumns final : public ceres::CostFunction {
+ public:
+  HeldColumns(const ceres::CostFunction* cost, const uint64_t* held) : cost_(cost), held_(held) {
+    set_num_residuals(cost->num_residuals());
+    *mutable_parameter_block_sizes() = cost->parameter_block_sizes();
+  }
+
+  bool Evaluate(double const* const* parameters,
+                double* residuals,
+                double** jacobians) const override {
+    if (!cost_->Evaluate(parameters, residuals, jacobians)) return false;
+    const uint64_t held = *held_;
+    if (held == 0 || jacobians == nullptr || jacobians[0] == nullptr) return true;
+    const int n = parameter_block_sizes()[0];
+    const int m = num_residuals();
+    for (int i = 0; i < m; ++i) {
+      double* row = jacobians[0] + static_cast<size_t>(i) * n;
+      for (uint64_t rest = held; rest != 0; rest &= rest - 1) row[std::countr_zero(rest)] = 0.0;
+    }
+    return true;
+  }
+
+ private:
+  const ceres::CostFunction* cost_;
+  const uint64_t* held_;
+};
 
 }  // namespace
 
@@ -80,11 +110,8 @@ BoxedProblem::BoxedProblem(ceres::CostFunction* cost,
       cost->parameter_block_sizes()[0] != n_ || hi.size() != lo.size()) {
     throw std::invalid_argument("BoxedProblem: one parameter block of at most 64 values");
   }
-  ceres::Problem::Options po;
-  // The held-coordinate manifolds are cached here and swapped per solve.
-  po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_ = std::make_unique<ceres::Problem>(po);
-  problem_->AddResidualBlock(cost, nullptr, x_.data());
+  problem_ = std::make_unique<ceres::Problem>();
+  problem_->AddResidualBlock(new HeldColumns(cost, &held_), nullptr, x_.data());
   for (int i = 0; i < n_; ++i) {
     // Ceres 2.1 refuses lower == upper: such a coordinate is held constant
     // (always in the mask) instead of bounded.
@@ -122,24 +149,6 @@ uint64_t BoxedProblem::ActiveMask() const {
   return mask;
 }
 
-void BoxedProblem::HoldConstant(uint64_t mask) {
-  if (mask == held_) return;
-  ceres::Manifold* manifold = nullptr;
-  if (mask != 0) {
-    std::unique_ptr<ceres::Manifold>& slot = manifolds_[mask];
-    if (!slot) {
-      std::vector<int> held;
-      for (int i = 0; i < n_; ++i) {
-        if (mask >> i & 1) held.push_back(i);
-      }
-      slot = std::make_unique<ceres::SubsetManifold>(n_, held);
-    }
-    manifold = slot.get();
-  }
-  problem_->SetManifold(x_.data(), manifold);
-  held_ = mask;
-}
-
 bool BoxedProblem::AnyAtBound() const {
   for (int i = 0; i < n_; ++i) {
     if (fixed_ >> i & 1) continue;
@@ -171,7 +180,7 @@ void BoxedProblem::Solve(const ceres::Solver::Options& options, Result* result) 
       result->cost = cost;
       break;
     }
-    HoldConstant(mask);
+    held_ = mask;
     ceres::Solve(options, problem_.get(), &summary_);
     ++result->passes;
     result->iterations += summary_.num_successful_steps + summary_.num_unsuccessful_steps;

@@ -83,13 +83,22 @@ bool SolvedByReference(Reference* reference,
 // ~10^2 outside |tau_r| <= 1 whenever the command turns) dominates that
 // prediction, so steps are rejected or accepted tiny and the solve ends on
 // the function tolerance short of the optimum (bench/README.md). Holding
-// such coordinates constant (a SubsetManifold) takes them out of the step;
-// the first-order test at the result checks the guess:
+// such coordinates constant takes them out of the step; the first-order test
+// at the result checks the guess:
 //   A(x) = { i : x_i = lo_i and g_i > 0, or x_i = hi_i and g_i < 0 },
 //   g = J(x)^T r(x).
 // Pass k solves with A_k held (bounds kept on the rest); A_0 = A(warm
 // start); the passes stop when A(x_k) = A_k, i.e. no held coordinate wants
 // to move inward and none of the free ones is pinned outward.
+//
+// How a coordinate is held: Ceres sees the cost through HeldColumns, which
+// zeroes the held coordinates' Jacobian columns. Their gradient is then zero
+// and J^T J has an empty row and column next to Levenberg-Marquardt's
+// positive diagonal, so the step leaves them exactly where they are, and the
+// free coordinates' step is the one of the reduced problem. (A SubsetManifold
+// did the same at the price of Ceres multiplying every Jacobian by the
+// manifold's dense n x (n - held) plus-Jacobian: a third of the instructions
+// of the N_p 20 upper solves.)
 class BoxedProblem {
  public:
   struct Result {
@@ -118,16 +127,14 @@ class BoxedProblem {
   // Bit i set for each coordinate of A(x_) (uses g_).
   uint64_t ActiveMask() const;
   bool AnyAtBound() const;
-  void HoldConstant(uint64_t mask);
 
   int n_ = 0;
   int m_ = 0;
   std::vector<double> x_, lo_, hi_;
   std::vector<double> r_, jacobian_, g_;  // jacobian_ row-major m x n
-  ceres::CostFunction* cost_ = nullptr;   // owned by problem_
-  std::unique_ptr<ceres::Problem> problem_;
-  std::map<uint64_t, std::unique_ptr<ceres::Manifold>> manifolds_;
-  uint64_t held_ = 0;   // mask currently held constant in problem_
+  std::unique_ptr<ceres::CostFunction> cost_;  // the caller's (Linearize)
+  std::unique_ptr<ceres::Problem> problem_;    // owns the HeldColumns view
+  uint64_t held_ = 0;   // mask currently held constant (read by HeldColumns)
   uint64_t fixed_ = 0;  // coordinates with lo == hi: always held
   ceres::Solver::Summary summary_;
 };
