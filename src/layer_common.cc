@@ -14,12 +14,16 @@ namespace {
 // problems one pass settles nearly every solve, and the start-up transients
 // at N_p = 20 (saturated inputs over a 40 s prediction) took up to four.
 constexpr int kMaxActiveSetPasses = 6;
+// Passes cut short by a coordinate arriving at a bound (BoxedProblem), on
+// top of those; afterwards passes run to Ceres' own end.
+constexpr int kMaxArrivals = 16;
 
 // The caller's cost with the Jacobian columns of the held coordinates
 // zeroed (BoxedProblem's comment).
 class HeldColumns final : public ceres::CostFunction {
  public:
-  HeldColumns(const ceres::CostFunction* cost, const uint64_t* held) : cost_(cost), held_(held) {
+  HeldColumns(const ceres::CostFunction* cost, const uint64_t* held, const double** linearized_at)
+      : cost_(cost), held_(held), linearized_at_(linearized_at) {
     set_num_residuals(cost->num_residuals());
     *mutable_parameter_block_sizes() = cost->parameter_block_sizes();
   }
@@ -28,6 +32,7 @@ class HeldColumns final : public ceres::CostFunction {
                 double* residuals,
                 double** jacobians) const override {
     if (!cost_->Evaluate(parameters, residuals, jacobians)) return false;
+    if (jacobians != nullptr) *linearized_at_ = parameters[0];
     const uint64_t held = *held_;
     if (held == 0 || jacobians == nullptr || jacobians[0] == nullptr) return true;
     const int n = parameter_block_sizes()[0];
@@ -42,6 +47,7 @@ class HeldColumns final : public ceres::CostFunction {
  private:
   const ceres::CostFunction* cost_;
   const uint64_t* held_;
+  const double** linearized_at_;
 };
 
 }  // namespace
@@ -96,7 +102,8 @@ SolveStatus StatusOf(ceres::TerminationType termination) {
 
 BoxedProblem::BoxedProblem(ceres::CostFunction* cost,
                            const std::vector<double>& lo,
-                           const std::vector<double>& hi)
+                           const std::vector<double>& hi,
+                           const ceres::Solver::Options& options)
     : n_(static_cast<int>(lo.size())),
       m_(cost->num_residuals()),
       x_(lo.size(), 0.0),
@@ -105,13 +112,16 @@ BoxedProblem::BoxedProblem(ceres::CostFunction* cost,
       r_(static_cast<size_t>(m_)),
       jacobian_(static_cast<size_t>(m_) * lo.size()),
       g_(lo.size()),
-      cost_(cost) {
+      cost_(cost),
+      options_(options) {
+  options_.callbacks.push_back(&arrival_);
+  arrival_.owner = this;
   if (n_ > 64 || cost->parameter_block_sizes().size() != 1 ||
       cost->parameter_block_sizes()[0] != n_ || hi.size() != lo.size()) {
     throw std::invalid_argument("BoxedProblem: one parameter block of at most 64 values");
   }
   problem_ = std::make_unique<ceres::Problem>();
-  problem_->AddResidualBlock(new HeldColumns(cost, &held_), nullptr, x_.data());
+  problem_->AddResidualBlock(new HeldColumns(cost, &held_, &linearized_at_), nullptr, x_.data());
   for (int i = 0; i < n_; ++i) {
     // Ceres 2.1 refuses lower == upper: such a coordinate is held constant
     // (always in the mask) instead of bounded.
@@ -157,7 +167,28 @@ bool BoxedProblem::AnyAtBound() const {
   return false;
 }
 
-void BoxedProblem::Solve(const ceres::Solver::Options& options, Result* result) {
+uint64_t BoxedProblem::AtBoundMask(const double* x) const {
+  uint64_t mask = 0;
+  for (int i = 0; i < n_; ++i) {
+    if (x[i] <= lo_[i] || x[i] >= hi_[i]) mask |= uint64_t{1} << i;
+  }
+  return mask & ~fixed_;
+}
+
+ceres::CallbackReturnType BoxedProblem::Arrival::operator()(const ceres::IterationSummary& s) {
+  // After a successful step Ceres has linearized at the new iterate, the
+  // point HeldColumns saw last with a Jacobian.
+  if (!enabled || !s.step_is_successful || s.iteration == 0 ||
+      owner->linearized_at_ == nullptr) {
+    return ceres::SOLVER_CONTINUE;
+  }
+  const uint64_t at = owner->AtBoundMask(owner->linearized_at_) & ~owner->held_;
+  if ((at & ~at_start) == 0) return ceres::SOLVER_CONTINUE;
+  fired = true;
+  return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+}
+
+void BoxedProblem::Solve(Result* result) {
   for (int i = 0; i < n_; ++i) x_[i] = std::clamp(x_[i], lo_[i], hi_[i]);
   *result = Result();
   result->termination = ceres::CONVERGENCE;
@@ -167,7 +198,8 @@ void BoxedProblem::Solve(const ceres::Solver::Options& options, Result* result) 
   uint64_t mask = fixed_;
   // Not finite at the warm start: no active set, Ceres reports the failure.
   if (AnyAtBound() && Linearize()) mask = ActiveMask();
-  for (int pass = 0; pass < kMaxActiveSetPasses; ++pass) {
+  int changes = 0;  // passes that ended with another held set
+  while (true) {
     if (mask == all) {
       // Every coordinate pinned outward or fixed: x is a KKT point already
       // (its residuals are evaluated here when nothing else did).
@@ -181,10 +213,15 @@ void BoxedProblem::Solve(const ceres::Solver::Options& options, Result* result) 
       break;
     }
     held_ = mask;
-    ceres::Solve(options, problem_.get(), &summary_);
+    arrival_.at_start = AtBoundMask(x_.data()) & ~mask;
+    arrival_.enabled = result->arrivals < kMaxArrivals;
+    arrival_.fired = false;
+    linearized_at_ = nullptr;
+    ceres::Solve(options_, problem_.get(), &summary_);
     ++result->passes;
     result->iterations += summary_.num_successful_steps + summary_.num_unsuccessful_steps;
-    result->termination = summary_.termination_type;
+    const bool arrived = arrival_.fired && summary_.termination_type == ceres::USER_SUCCESS;
+    result->termination = arrived ? ceres::CONVERGENCE : summary_.termination_type;
     result->cost = 2.0 * summary_.final_cost;
     if (summary_.termination_type == ceres::FAILURE) break;
     if (mask == fixed_ && !AnyAtBound()) break;  // A(x) is empty, as held
@@ -193,9 +230,19 @@ void BoxedProblem::Solve(const ceres::Solver::Options& options, Result* result) 
       break;
     }
     const uint64_t next = ActiveMask();
+    if (arrived) {
+      // Cut short: go on from here with the held set decided again (the
+      // same one, if the arrived coordinate is not pinned outward).
+      ++result->arrivals;
+      mask = next;
+      continue;
+    }
     if (next == mask) break;
     mask = next;
-    if (pass + 1 == kMaxActiveSetPasses) result->termination = ceres::NO_CONVERGENCE;
+    if (++changes == kMaxActiveSetPasses) {
+      result->termination = ceres::NO_CONVERGENCE;
+      break;
+    }
   }
 }
 

@@ -91,6 +91,16 @@ bool SolvedByReference(Reference* reference,
 // start); the passes stop when A(x_k) = A_k, i.e. no held coordinate wants
 // to move inward and none of the free ones is pinned outward.
 //
+// A pass also ends as soon as a free coordinate arrives at a bound it was
+// not at when the pass began (Arrival, an iteration callback); A is then
+// decided again at that point and a new pass starts (at most kMaxArrivals
+// times per solve). Left to run, Ceres would keep projecting its steps onto
+// the new bound with the same shrinking ratio of actual to predicted
+// decrease, and its trust region collapses (on a start-up problem at N_p
+// 20, from 136 to 4e-6 over 50 successful steps: 294 iterations in four
+// passes, 96 with this rule).
+//
+//
 // How a coordinate is held: Ceres sees the cost through HeldColumns, which
 // zeroes the held coordinates' Jacobian columns. Their gradient is then zero
 // and J^T J has an empty row and column next to Levenberg-Marquardt's
@@ -105,13 +115,16 @@ class BoxedProblem {
     ceres::TerminationType termination = ceres::FAILURE;
     int iterations = 0;  // Ceres steps (successful + unsuccessful), all passes
     int passes = 0;      // Ceres solves run
+    int arrivals = 0;    // of them, cut short by a coordinate arriving at a bound
     double cost = 0.0;   // sum r^2 at x (no factor 1/2)
   };
 
-  // Takes ownership of `cost`, which has one parameter block of n values.
+  // Takes ownership of `cost`, which has one parameter block of n values;
+  // every pass runs Ceres with `options` (plus the Arrival callback).
   BoxedProblem(ceres::CostFunction* cost,
                const std::vector<double>& lo,
-               const std::vector<double>& hi);
+               const std::vector<double>& hi,
+               const ceres::Solver::Options& options);
   BoxedProblem(const BoxedProblem&) = delete;
   BoxedProblem& operator=(const BoxedProblem&) = delete;
 
@@ -119,7 +132,7 @@ class BoxedProblem {
   double* x() { return x_.data(); }
 
   // Clamps x into the box and solves. Fills *result.
-  void Solve(const ceres::Solver::Options& options, Result* result);
+  void Solve(Result* result);
 
  private:
   // r, J and g = J^T r at x_; false if the evaluation fails or is not finite.
@@ -127,14 +140,27 @@ class BoxedProblem {
   // Bit i set for each coordinate of A(x_) (uses g_).
   uint64_t ActiveMask() const;
   bool AnyAtBound() const;
+  uint64_t AtBoundMask(const double* x) const;  // coordinates at a bound, fixed ones aside
+
+  // Ends a Ceres pass when a coordinate not held arrives at a bound.
+  struct Arrival : ceres::IterationCallback {
+    ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override;
+    const BoxedProblem* owner = nullptr;
+    uint64_t at_start = 0;
+    bool enabled = true;
+    bool fired = false;
+  };
 
   int n_ = 0;
   int m_ = 0;
   std::vector<double> x_, lo_, hi_;
   std::vector<double> r_, jacobian_, g_;  // jacobian_ row-major m x n
   std::unique_ptr<ceres::CostFunction> cost_;  // the caller's (Linearize)
+  Arrival arrival_;
+  ceres::Solver::Options options_;  // the caller's, with arrival_
   std::unique_ptr<ceres::Problem> problem_;    // owns the HeldColumns view
   uint64_t held_ = 0;   // mask currently held constant (read by HeldColumns)
+  const double* linearized_at_ = nullptr;  // Ceres' latest Jacobian point (HeldColumns)
   uint64_t fixed_ = 0;  // coordinates with lo == hi: always held
   ceres::Solver::Summary summary_;
 };

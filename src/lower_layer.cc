@@ -460,7 +460,6 @@ struct LowerLayerSolver::Impl {
   FlatDynamics dynamics;
   LowerData data;
   std::unique_ptr<internal::BoxedProblem> problem;
-  ceres::Solver::Options solver_options;
   internal::BoxedProblem::Result result;
   std::unique_ptr<LowerReferenceSolver> reference;  // `reference` backend only
 };
@@ -478,8 +477,6 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
   for (int j = 0; j < options_.nc; ++j) {
     im.data.sqrt_input_weight.push_back((static_cast<double>(count[j]) * options_.R).cwiseSqrt());
   }
-  im.solver_options =
-      internal::LayerSolverOptions(options_.function_tolerance, options_.max_iterations);
   // The structure never changes: one problem for the life of the workspace.
   const int residuals = LowerResidualCount(options_.np, options_.nc);
   ceres::CostFunction* cost = internal::DispatchControlHorizon(options_.nc, [&]<int NC>() {
@@ -492,7 +489,8 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
       hi.push_back(options_.input_max[a]);
     }
   }
-  im.problem = std::make_unique<internal::BoxedProblem>(cost, lo, hi);
+  im.problem = std::make_unique<internal::BoxedProblem>(
+      cost, lo, hi, internal::LayerSolverOptions(options_.function_tolerance, options_.max_iterations));
   if (options_.solver == SolverBackend::kReference) {
     // Throws std::invalid_argument when the prediction takes more than one
     // RK4 step per period (the scenario reader refuses that case first).
@@ -517,7 +515,7 @@ void LowerLayerSolver::Solve(const LowerLayerProblem& problem,
       x[2 * k] = problem.warm_start[k][0];
       x[2 * k + 1] = problem.warm_start[k][1];
     }
-    im.problem->Solve(im.solver_options, &im.result);
+    im.problem->Solve(&im.result);
     solution->status = internal::StatusOf(im.result.termination);
     solution->iterations = reference_iterations + im.result.iterations;
     solution->inputs.resize(nc);

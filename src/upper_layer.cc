@@ -312,7 +312,6 @@ struct UpperLayerSolver::Impl {
   // merged, the residual count no longer depends on the F term or the
   // number of neighbours.
   std::unique_ptr<internal::BoxedProblem> problem;
-  ceres::Solver::Options solver_options;
   internal::BoxedProblem::Result result;
   std::unique_ptr<UpperReferenceSolver> reference;  // `reference` backend only
 };
@@ -350,7 +349,6 @@ UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
   Impl& im = *impl_;
   const UpperLayerOptions& o = options_;
   im.data.Prepare(&options_);
-  im.solver_options = internal::LayerSolverOptions(o.function_tolerance, o.max_iterations);
   const int residuals = MergedResidualCount(o.np, o.nc, o.has_rate_term());
   ceres::CostFunction* cost = internal::DispatchControlHorizon(o.nc, [&]<int NC>() {
     return static_cast<ceres::CostFunction*>(new UpperCostFunction<NC>(&im.data, residuals));
@@ -362,7 +360,8 @@ UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
       hi.push_back(o.input_max[a]);
     }
   }
-  im.problem = std::make_unique<internal::BoxedProblem>(cost, lo, hi);
+  im.problem = std::make_unique<internal::BoxedProblem>(
+      cost, lo, hi, internal::LayerSolverOptions(o.function_tolerance, o.max_iterations));
   if (o.solver == SolverBackend::kReference) {
     im.reference = std::make_unique<UpperReferenceSolver>(o);
   }
@@ -388,7 +387,7 @@ void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
     for (int k = 0; k < nc; ++k) {
       for (int a = 0; a < 3; ++a) x[3 * k + a] = problem.warm_start[k][a];
     }
-    im.problem->Solve(im.solver_options, &im.result);
+    im.problem->Solve(&im.result);
     solution->status = internal::StatusOf(im.result.termination);
     solution->iterations = reference_iterations + im.result.iterations;
     solution->inputs.resize(nc);
