@@ -18,38 +18,6 @@ constexpr int kMaxActiveSetPasses = 6;
 // top of those; afterwards passes run to Ceres' own end.
 constexpr int kMaxArrivals = 16;
 
-// The caller's cost with the Jacobian columns of the held coordinates
-// zeroed (BoxedProblem's comment).
-class HeldColumns final : public ceres::CostFunction {
- public:
-  HeldColumns(const ceres::CostFunction* cost, const uint64_t* held, const double** linearized_at)
-      : cost_(cost), held_(held), linearized_at_(linearized_at) {
-    set_num_residuals(cost->num_residuals());
-    *mutable_parameter_block_sizes() = cost->parameter_block_sizes();
-  }
-
-  bool Evaluate(double const* const* parameters,
-                double* residuals,
-                double** jacobians) const override {
-    if (!cost_->Evaluate(parameters, residuals, jacobians)) return false;
-    if (jacobians != nullptr) *linearized_at_ = parameters[0];
-    const uint64_t held = *held_;
-    if (held == 0 || jacobians == nullptr || jacobians[0] == nullptr) return true;
-    const int n = parameter_block_sizes()[0];
-    const int m = num_residuals();
-    for (int i = 0; i < m; ++i) {
-      double* row = jacobians[0] + static_cast<size_t>(i) * n;
-      for (uint64_t rest = held; rest != 0; rest &= rest - 1) row[std::countr_zero(rest)] = 0.0;
-    }
-    return true;
-  }
-
- private:
-  const ceres::CostFunction* cost_;
-  const uint64_t* held_;
-  const double** linearized_at_;
-};
-
 }  // namespace
 
 ceres::Solver::Options LayerSolverOptions(double function_tolerance, int max_iterations) {
@@ -100,6 +68,54 @@ SolveStatus StatusOf(ceres::TerminationType termination) {
   }
 }
 
+// The caller's cost as Ceres sees it: the Jacobian columns of the held
+// coordinates zeroed (the class comment). At each Jacobian evaluation it
+// also notes which free coordinates are pinned there (at a bound, with the
+// gradient J^T r pointing out of the box), for Arrival; only coordinates at
+// a bound need their gradient component, so an interior point costs nothing.
+class BoxedProblem::HeldColumns final : public ceres::CostFunction {
+ public:
+  HeldColumns(const ceres::CostFunction* cost, BoxedProblem* owner) : cost_(cost), owner_(owner) {
+    set_num_residuals(cost->num_residuals());
+    *mutable_parameter_block_sizes() = cost->parameter_block_sizes();
+  }
+
+  bool Evaluate(double const* const* parameters,
+                double* residuals,
+                double** jacobians) const override {
+    if (!cost_->Evaluate(parameters, residuals, jacobians)) return false;
+    if (jacobians == nullptr || jacobians[0] == nullptr) return true;
+    BoxedProblem& o = *owner_;
+    const double* x = parameters[0];
+    const double* jac = jacobians[0];
+    const int n = o.n_;
+    const int m = o.m_;
+    uint64_t pinned = 0;
+    for (int j = 0; j < n; ++j) {
+      if ((o.held_ >> j & 1) || (x[j] > o.lo_[j] && x[j] < o.hi_[j])) continue;
+      double g = 0.0;
+      for (int i = 0; i < m; ++i) g += jac[static_cast<size_t>(i) * n + j] * residuals[i];
+      if ((x[j] <= o.lo_[j] && g > 0.0) || (x[j] >= o.hi_[j] && g < 0.0)) {
+        pinned |= uint64_t{1} << j;
+      }
+    }
+    o.pinned_ = pinned;
+    o.linearized_ = true;
+    if (o.held_ == 0) return true;
+    for (int i = 0; i < m; ++i) {
+      double* row = jacobians[0] + static_cast<size_t>(i) * n;
+      for (uint64_t rest = o.held_; rest != 0; rest &= rest - 1) {
+        row[std::countr_zero(rest)] = 0.0;
+      }
+    }
+    return true;
+  }
+
+ private:
+  const ceres::CostFunction* cost_;
+  BoxedProblem* owner_;
+};
+
 BoxedProblem::BoxedProblem(ceres::CostFunction* cost,
                            const std::vector<double>& lo,
                            const std::vector<double>& hi,
@@ -121,7 +137,7 @@ BoxedProblem::BoxedProblem(ceres::CostFunction* cost,
     throw std::invalid_argument("BoxedProblem: one parameter block of at most 64 values");
   }
   problem_ = std::make_unique<ceres::Problem>();
-  problem_->AddResidualBlock(new HeldColumns(cost, &held_, &linearized_at_), nullptr, x_.data());
+  problem_->AddResidualBlock(new HeldColumns(cost, this), nullptr, x_.data());
   for (int i = 0; i < n_; ++i) {
     // Ceres 2.1 refuses lower == upper: such a coordinate is held constant
     // (always in the mask) instead of bounded.
@@ -149,10 +165,10 @@ bool BoxedProblem::Linearize() {
   return true;
 }
 
-uint64_t BoxedProblem::ActiveMask() const {
+uint64_t BoxedProblem::ActiveMask(const double* x, const double* g) const {
   uint64_t mask = fixed_;
   for (int i = 0; i < n_; ++i) {
-    if ((x_[i] <= lo_[i] && g_[i] > 0.0) || (x_[i] >= hi_[i] && g_[i] < 0.0)) {
+    if ((x[i] <= lo_[i] && g[i] > 0.0) || (x[i] >= hi_[i] && g[i] < 0.0)) {
       mask |= uint64_t{1} << i;
     }
   }
@@ -167,23 +183,13 @@ bool BoxedProblem::AnyAtBound() const {
   return false;
 }
 
-uint64_t BoxedProblem::AtBoundMask(const double* x) const {
-  uint64_t mask = 0;
-  for (int i = 0; i < n_; ++i) {
-    if (x[i] <= lo_[i] || x[i] >= hi_[i]) mask |= uint64_t{1} << i;
-  }
-  return mask & ~fixed_;
-}
-
 ceres::CallbackReturnType BoxedProblem::Arrival::operator()(const ceres::IterationSummary& s) {
-  // After a successful step Ceres has linearized at the new iterate, the
-  // point HeldColumns saw last with a Jacobian.
-  if (!enabled || !s.step_is_successful || s.iteration == 0 ||
-      owner->linearized_at_ == nullptr) {
+  // After a successful step Ceres has linearized at the new iterate, where
+  // HeldColumns took note of the pinned coordinates.
+  if (!enabled || !s.step_is_successful || s.iteration == 0 || !owner->linearized_ ||
+      owner->pinned_ == 0) {
     return ceres::SOLVER_CONTINUE;
   }
-  const uint64_t at = owner->AtBoundMask(owner->linearized_at_) & ~owner->held_;
-  if ((at & ~at_start) == 0) return ceres::SOLVER_CONTINUE;
   fired = true;
   return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
 }
@@ -197,7 +203,7 @@ void BoxedProblem::Solve(Result* result) {
   // upper-layer case) it is empty without evaluating the gradient.
   uint64_t mask = fixed_;
   // Not finite at the warm start: no active set, Ceres reports the failure.
-  if (AnyAtBound() && Linearize()) mask = ActiveMask();
+  if (AnyAtBound() && Linearize()) mask = ActiveMask(x_.data(), g_.data());
   int changes = 0;  // passes that ended with another held set
   while (true) {
     if (mask == all) {
@@ -213,10 +219,10 @@ void BoxedProblem::Solve(Result* result) {
       break;
     }
     held_ = mask;
-    arrival_.at_start = AtBoundMask(x_.data()) & ~mask;
     arrival_.enabled = result->arrivals < kMaxArrivals;
     arrival_.fired = false;
-    linearized_at_ = nullptr;
+    linearized_ = false;
+    pinned_ = 0;
     ceres::Solve(options_, problem_.get(), &summary_);
     ++result->passes;
     result->iterations += summary_.num_successful_steps + summary_.num_unsuccessful_steps;
@@ -229,7 +235,7 @@ void BoxedProblem::Solve(Result* result) {
       result->termination = ceres::FAILURE;
       break;
     }
-    const uint64_t next = ActiveMask();
+    const uint64_t next = ActiveMask(x_.data(), g_.data());
     if (arrived) {
       // Cut short: go on from here with the held set decided again (the
       // same one, if the arrived coordinate is not pinned outward).

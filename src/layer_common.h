@@ -91,15 +91,14 @@ bool SolvedByReference(Reference* reference,
 // start); the passes stop when A(x_k) = A_k, i.e. no held coordinate wants
 // to move inward and none of the free ones is pinned outward.
 //
-// A pass also ends as soon as a free coordinate arrives at a bound it was
-// not at when the pass began (Arrival, an iteration callback); A is then
-// decided again at that point and a new pass starts (at most kMaxArrivals
-// times per solve). Left to run, Ceres would keep projecting its steps onto
-// the new bound with the same shrinking ratio of actual to predicted
-// decrease, and its trust region collapses (on a start-up problem at N_p
-// 20, from 136 to 4e-6 over 50 successful steps: 294 iterations in four
-// passes, 96 with this rule).
-//
+// A pass also ends as soon as a free coordinate is pinned (at a bound, the
+// gradient pointing out of the box: it would enter A) after a successful
+// step (Arrival, an iteration callback); A is then decided again at that
+// point and a new pass starts (at most kMaxArrivals times per solve). Left
+// to run, Ceres keeps projecting its steps onto that bound, each realizing
+// a smaller fraction of the decrease it predicted, and its trust region
+// collapses (on a start-up upper problem at N_p 20: from 136 to 4e-6 over 50
+// successful steps, 294 iterations in four passes; 87 with this rule).
 //
 // How a coordinate is held: Ceres sees the cost through HeldColumns, which
 // zeroes the held coordinates' Jacobian columns. Their gradient is then zero
@@ -137,16 +136,18 @@ class BoxedProblem {
  private:
   // r, J and g = J^T r at x_; false if the evaluation fails or is not finite.
   bool Linearize();
-  // Bit i set for each coordinate of A(x_) (uses g_).
-  uint64_t ActiveMask() const;
+  // Bit i set for each coordinate of A(x) for the gradient g, and for the
+  // fixed ones.
+  uint64_t ActiveMask(const double* x, const double* g) const;
   bool AnyAtBound() const;
-  uint64_t AtBoundMask(const double* x) const;  // coordinates at a bound, fixed ones aside
 
-  // Ends a Ceres pass when a coordinate not held arrives at a bound.
+  class HeldColumns;
+
+  // Ends a Ceres pass when a coordinate not held is pinned: at a bound with
+  // the descent direction pointing out of the box.
   struct Arrival : ceres::IterationCallback {
     ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override;
     const BoxedProblem* owner = nullptr;
-    uint64_t at_start = 0;
     bool enabled = true;
     bool fired = false;
   };
@@ -160,7 +161,10 @@ class BoxedProblem {
   ceres::Solver::Options options_;  // the caller's, with arrival_
   std::unique_ptr<ceres::Problem> problem_;    // owns the HeldColumns view
   uint64_t held_ = 0;   // mask currently held constant (read by HeldColumns)
-  const double* linearized_at_ = nullptr;  // Ceres' latest Jacobian point (HeldColumns)
+  // At Ceres' latest Jacobian evaluation of this pass (HeldColumns): the
+  // free coordinates pinned there.
+  bool linearized_ = false;
+  uint64_t pinned_ = 0;
   uint64_t fixed_ = 0;  // coordinates with lo == hi: always held
   ceres::Solver::Summary summary_;
 };
