@@ -247,6 +247,21 @@ struct LowerData {
   std::vector<Eigen::Vector2d> sqrt_input_weight;
   Eigen::Vector3d c;  // M^-1 tau_d of the current problem
   double substep_s = 0.0;
+
+  // Everything but the problem and c, from the options.
+  void Prepare(const LowerLayerOptions* o, const FlatDynamics* f) {
+    options = o;
+    dynamics = f;
+    sqrt_Q = o->Q.cwiseSqrt();
+    sqrt_R = o->R.cwiseSqrt();
+    substep_s = o->dt_s / o->prediction_substeps;
+    std::vector<int> count(o->nc, 0);
+    for (int k = 0; k < o->np; ++k) ++count[std::min(k, o->nc - 1)];
+    sqrt_input_weight.clear();
+    for (int j = 0; j < o->nc; ++j) {
+      sqrt_input_weight.push_back((static_cast<double>(count[j]) * o->R).cwiseSqrt());
+    }
+  }
 };
 
 // Residuals of SPEC §10 for N_c = NC inputs: for each k = 1..Np the
@@ -391,17 +406,8 @@ bool EvaluateLowerResiduals(const VesselModel& model,
                             std::vector<double>* jacobian) {
   const FlatDynamics dynamics(model);
   LowerData data;
-  data.options = &options;
+  data.Prepare(&options, &dynamics);
   data.problem = &problem;
-  data.dynamics = &dynamics;
-  data.sqrt_Q = options.Q.cwiseSqrt();
-  data.sqrt_R = options.R.cwiseSqrt();
-  data.substep_s = options.dt_s / options.prediction_substeps;
-  std::vector<int> count(options.nc, 0);
-  for (int k = 0; k < options.np; ++k) ++count[std::min(k, options.nc - 1)];
-  for (int j = 0; j < options.nc; ++j) {
-    data.sqrt_input_weight.push_back((static_cast<double>(count[j]) * options.R).cwiseSqrt());
-  }
   data.c = model.M_inv * problem.tau_d;
   const int count_residuals = LowerResidualCount(options.np, options.nc);
   std::unique_ptr<ceres::CostFunction> cost(
@@ -467,16 +473,7 @@ struct LowerLayerSolver::Impl {
 LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOptions& options)
     : model_(model), options_(options), impl_(std::make_unique<Impl>(model_)) {
   Impl& im = *impl_;
-  im.data.dynamics = &im.dynamics;
-  im.data.options = &options_;
-  im.data.sqrt_Q = options_.Q.cwiseSqrt();
-  im.data.sqrt_R = options_.R.cwiseSqrt();
-  im.data.substep_s = options_.dt_s / options_.prediction_substeps;
-  std::vector<int> count(options_.nc, 0);
-  for (int k = 0; k < options_.np; ++k) ++count[std::min(k, options_.nc - 1)];
-  for (int j = 0; j < options_.nc; ++j) {
-    im.data.sqrt_input_weight.push_back((static_cast<double>(count[j]) * options_.R).cwiseSqrt());
-  }
+  im.data.Prepare(&options_, &im.dynamics);
   // The structure never changes: one problem for the life of the workspace.
   const int residuals = LowerResidualCount(options_.np, options_.nc);
   ceres::CostFunction* cost = internal::DispatchControlHorizon(options_.nc, [&]<int NC>() {
