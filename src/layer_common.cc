@@ -95,12 +95,9 @@ class BoxedProblem::HeldColumns final : public ceres::CostFunction {
       if ((o.held_ >> j & 1) || (x[j] > o.lo_[j] && x[j] < o.hi_[j])) continue;
       double g = 0.0;
       for (int i = 0; i < m; ++i) g += jac[static_cast<size_t>(i) * n + j] * residuals[i];
-      if ((x[j] <= o.lo_[j] && g > 0.0) || (x[j] >= o.hi_[j] && g < 0.0)) {
-        pinned |= uint64_t{1} << j;
-      }
+      if (o.Pinned(j, x[j], g)) pinned |= uint64_t{1} << j;
     }
     o.pinned_ = pinned;
-    o.linearized_ = true;
     if (o.held_ == 0) return true;
     for (int i = 0; i < m; ++i) {
       double* row = jacobians[0] + static_cast<size_t>(i) * n;
@@ -165,12 +162,14 @@ bool BoxedProblem::Linearize() {
   return true;
 }
 
-uint64_t BoxedProblem::ActiveMask(const double* x, const double* g) const {
+bool BoxedProblem::Pinned(int i, double x, double g) const {
+  return (x <= lo_[i] && g > 0.0) || (x >= hi_[i] && g < 0.0);
+}
+
+uint64_t BoxedProblem::ActiveMask() const {
   uint64_t mask = fixed_;
   for (int i = 0; i < n_; ++i) {
-    if ((x[i] <= lo_[i] && g[i] > 0.0) || (x[i] >= hi_[i] && g[i] < 0.0)) {
-      mask |= uint64_t{1} << i;
-    }
+    if (Pinned(i, x_[i], g_[i])) mask |= uint64_t{1} << i;
   }
   return mask;
 }
@@ -185,9 +184,8 @@ bool BoxedProblem::AnyAtBound() const {
 
 ceres::CallbackReturnType BoxedProblem::Arrival::operator()(const ceres::IterationSummary& s) {
   // After a successful step Ceres has linearized at the new iterate, where
-  // HeldColumns took note of the pinned coordinates.
-  if (!enabled || !s.step_is_successful || s.iteration == 0 || !owner->linearized_ ||
-      owner->pinned_ == 0) {
+  // HeldColumns took note of the pinned coordinates (none before it has).
+  if (!enabled || !s.step_is_successful || s.iteration == 0 || owner->pinned_ == 0) {
     return ceres::SOLVER_CONTINUE;
   }
   fired = true;
@@ -203,7 +201,7 @@ void BoxedProblem::Solve(Result* result) {
   // upper-layer case) it is empty without evaluating the gradient.
   uint64_t mask = fixed_;
   // Not finite at the warm start: no active set, Ceres reports the failure.
-  if (AnyAtBound() && Linearize()) mask = ActiveMask(x_.data(), g_.data());
+  if (AnyAtBound() && Linearize()) mask = ActiveMask();
   int changes = 0;  // passes that ended with another held set
   while (true) {
     if (mask == all) {
@@ -221,7 +219,6 @@ void BoxedProblem::Solve(Result* result) {
     held_ = mask;
     arrival_.enabled = result->arrivals < kMaxArrivals;
     arrival_.fired = false;
-    linearized_ = false;
     pinned_ = 0;
     ceres::Solve(options_, problem_.get(), &summary_);
     ++result->passes;
@@ -235,7 +232,7 @@ void BoxedProblem::Solve(Result* result) {
       result->termination = ceres::FAILURE;
       break;
     }
-    const uint64_t next = ActiveMask(x_.data(), g_.data());
+    const uint64_t next = ActiveMask();
     if (arrived) {
       // Cut short: go on from here with the held set decided again (the
       // same one, if the arrived coordinate is not pinned outward).

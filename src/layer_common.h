@@ -136,9 +136,11 @@ class BoxedProblem {
  private:
   // r, J and g = J^T r at x_; false if the evaluation fails or is not finite.
   bool Linearize();
-  // Bit i set for each coordinate of A(x) for the gradient g, and for the
-  // fixed ones.
-  uint64_t ActiveMask(const double* x, const double* g) const;
+  // Coordinate i at x is pinned for the gradient g: at a bound, with the
+  // descent direction -g pointing out of the box.
+  bool Pinned(int i, double x, double g) const;
+  // Bit i set for each coordinate of A(x_) (uses g_), and for the fixed ones.
+  uint64_t ActiveMask() const;
   bool AnyAtBound() const;
 
   class HeldColumns;
@@ -161,9 +163,8 @@ class BoxedProblem {
   ceres::Solver::Options options_;  // the caller's, with arrival_
   std::unique_ptr<ceres::Problem> problem_;    // owns the HeldColumns view
   uint64_t held_ = 0;   // mask currently held constant (read by HeldColumns)
-  // At Ceres' latest Jacobian evaluation of this pass (HeldColumns): the
-  // free coordinates pinned there.
-  bool linearized_ = false;
+  // The free coordinates pinned at Ceres' latest Jacobian evaluation of this
+  // pass (HeldColumns; 0 before the first).
   uint64_t pinned_ = 0;
   uint64_t fixed_ = 0;  // coordinates with lo == hi: always held
   ceres::Solver::Summary summary_;
