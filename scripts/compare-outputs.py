@@ -6,7 +6,8 @@
 Every .json and .jsonl file of BEFORE_DIR must exist in AFTER_DIR and be equal after
 dropping what measures time or names the build: keys ending in `_us` or `_seconds`,
 `timing`, `cpu_time_us`, `solve_time_us`, `trials_per_second`, and in `meta` the build's
-provenance (commit, compiler, allocator, versions, threads). Exit 0 when all are equal;
+provenance (commit, compiler, allocator, versions, threads); a trials line's
+`sweep` path is compared by its file name. Exit 0 when all are equal;
 otherwise the first differing JSON path of each file and exit 1.
 """
 import json
@@ -30,6 +31,8 @@ def normalise(value, key=""):
         return out
     if isinstance(value, list):
         return [normalise(v, key) for v in value]
+    if key == "sweep" and isinstance(value, str):
+        return Path(value).name  # the input's path, as the run was started
     return value
 
 
