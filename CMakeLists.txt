@@ -17,9 +17,10 @@ find_package(Ceres 2.0 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.9 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
-# Worst-case search (`usvdmpc search`): NLopt's derivative-free methods,
-# through its C API, which Debian's libnlopt-dev and libnlopt-cxx-dev both
-# export (whichever config CMake finds first).
+# Worst-case search (`usvdmpc search`, the target usvdmpc_search): NLopt's
+# derivative-free methods, through its C API, which Debian's libnlopt-dev and
+# libnlopt-cxx-dev both export (whichever config CMake finds first). The CLI
+# needs it; a program that links only the core library does not.
 find_package(NLopt 2.4 REQUIRED CONFIG)
 if(TARGET NLopt::nlopt)
   set(USVDMPC_NLOPT_TARGET NLopt::nlopt)
@@ -63,18 +64,54 @@ execute_process(COMMAND git rev-parse --short=12 HEAD
 if(NOT USVDMPC_GIT_COMMIT)
   set(USVDMPC_GIT_COMMIT "unknown")
 endif()
-configure_file(src/build_info.cc.in ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc @ONLY)
+configure_file(src/base/build_info.cc.in ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc @ONLY)
 
-file(GLOB USVDMPC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cc)
-add_library(usvdmpc ${USVDMPC_SOURCES} ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc)
+# The core library usvdmpc::usvdmpc, folder by folder in the order of the
+# layers: a folder includes only the folders before it (tests/layering_test.sh).
+# The lists are explicit: a moved or added file must be named here.
+set(USVDMPC_LAYERS base model layers net agent sim io mc search mpi)
+set(USVDMPC_CORE_SOURCES
+  src/base/build_info.cc
+  ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc
+  src/model/formation.cc
+  src/model/path.cc
+  src/model/scenario.cc
+  src/model/vessel.cc
+  src/layers/layer_common.cc
+  src/layers/lower_layer.cc
+  src/layers/reference_solver.cc
+  src/layers/upper_layer.cc
+  src/net/network.cc
+  src/net/topology.cc
+  src/agent/detector.cc
+  src/agent/events.cc
+  src/agent/vessel_controller.cc
+  src/sim/metrics.cc
+  src/sim/plant.cc
+  src/sim/sensing.cc
+  src/sim/simulation.cc
+  src/io/run_output.cc
+  src/io/scenario_io.cc
+  src/mc/accumulator.cc
+  src/mc/progress.cc
+  src/mc/statistics.cc
+  src/mc/summary.cc
+  src/mc/sweep.cc
+  src/mc/sweep_runner.cc
+  src/mc/table_export.cc
+  src/mc/trials_file.cc)
+add_library(usvdmpc ${USVDMPC_CORE_SOURCES})
 add_library(usvdmpc::usvdmpc ALIAS usvdmpc)
 target_compile_features(usvdmpc PUBLIC cxx_std_20)
 target_include_directories(usvdmpc PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# Internal headers (src/<folder>/*.h) are not installed; the library's own
+# sources, the CLI and the tests include them as "<folder>/name.h".
+target_include_directories(usvdmpc PRIVATE $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/src>)
 target_link_libraries(usvdmpc
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
-  PRIVATE Ceres::ceres OpenMP::OpenMP_CXX ${USVDMPC_NLOPT_TARGET})
+  PRIVATE Ceres::ceres OpenMP::OpenMP_CXX)
 # Residual jets of the largest layer problems stay on the stack (no heap
 # allocation per cost evaluation); see bench/README.md for the measurement.
 # The one performance option of the build: off under the sanitizers, whose
@@ -83,9 +120,24 @@ if(NOT USVDMPC_SANITIZERS)
   target_compile_definitions(usvdmpc PRIVATE CERES_AUTODIFF_MAX_RESIDUALS_ON_STACK=512)
 endif()
 target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
+
+# Optional parts beside the core, each its own target: the worst-case search
+# (NLopt) and sweeps over MPI ranks (without MPI it reports that it is not
+# built with MPI).
+add_library(usvdmpc_search src/search/search.cc)
+add_library(usvdmpc::search ALIAS usvdmpc_search)
+target_include_directories(usvdmpc_search PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(usvdmpc_search PUBLIC usvdmpc PRIVATE ${USVDMPC_NLOPT_TARGET} OpenMP::OpenMP_CXX)
+target_compile_options(usvdmpc_search PRIVATE ${USVDMPC_WARNINGS})
+
+add_library(usvdmpc_mpi src/mpi/sweep_mpi.cc)
+add_library(usvdmpc::mpi ALIAS usvdmpc_mpi)
+target_include_directories(usvdmpc_mpi PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(usvdmpc_mpi PUBLIC usvdmpc)
+target_compile_options(usvdmpc_mpi PRIVATE ${USVDMPC_WARNINGS})
 if(MPI_CXX_FOUND)
-  target_compile_definitions(usvdmpc PRIVATE USVDMPC_HAVE_MPI=1)
-  target_link_libraries(usvdmpc PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(usvdmpc_mpi PRIVATE USVDMPC_HAVE_MPI=1)
+  target_link_libraries(usvdmpc_mpi PRIVATE MPI::MPI_CXX)
   message(STATUS "usvdmpc: MPI ${MPI_CXX_VERSION} found: sweep --mpi enabled")
 else()
   message(STATUS "usvdmpc: MPI not found: sweep --mpi disabled")
@@ -98,11 +150,13 @@ target_include_directories(usvdmpc_testing PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/te
 target_link_libraries(usvdmpc_testing PUBLIC usvdmpc::usvdmpc)
 target_compile_options(usvdmpc_testing PRIVATE ${USVDMPC_WARNINGS})
 
-file(GLOB USVDMPC_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cc)
-add_executable(usvdmpc_cli ${USVDMPC_CLI_SOURCES})
+add_executable(usvdmpc_cli
+  cli/common.cc cli/export.cc cli/main.cc cli/merge.cc cli/run.cc cli/search.cc cli/sweep.cc
+  cli/validate.cc)
 set_target_properties(usvdmpc_cli PROPERTIES OUTPUT_NAME usvdmpc
                       RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
-target_link_libraries(usvdmpc_cli PRIVATE usvdmpc::usvdmpc)
+target_link_libraries(usvdmpc_cli PRIVATE usvdmpc::usvdmpc usvdmpc::search usvdmpc::mpi)
+target_include_directories(usvdmpc_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 # The CLI quiets Ceres' logging (glog, a dependency of Ceres::ceres).
 if(TARGET glog::glog)
   target_link_libraries(usvdmpc_cli PRIVATE glog::glog)
@@ -118,8 +172,9 @@ if(USVDMPC_BUILD_TESTS)
   include(GoogleTest)
   file(GLOB USVDMPC_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.cc)
   add_executable(usvdmpc_tests ${USVDMPC_TEST_SOURCES})
-  target_link_libraries(usvdmpc_tests PRIVATE usvdmpc::usvdmpc usvdmpc_testing Ceres::ceres GTest::gtest_main)
-  # Tests of internal seams (src/upper_residuals.h) include from src/.
+  target_link_libraries(usvdmpc_tests PRIVATE usvdmpc::usvdmpc usvdmpc::search usvdmpc::mpi
+                        usvdmpc_testing Ceres::ceres GTest::gtest_main)
+  # Tests of internal seams (src/layers/upper_residuals.h) include from src/.
   target_include_directories(usvdmpc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_compile_options(usvdmpc_tests PRIVATE ${USVDMPC_WARNINGS})
   target_compile_definitions(usvdmpc_tests PRIVATE
@@ -176,14 +231,28 @@ set(USVDMPC_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/usvdmpc)
 install(TARGETS usvdmpc EXPORT usvdmpcTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS usvdmpc_search EXPORT usvdmpcSearchTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS usvdmpc_mpi EXPORT usvdmpcMpiTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS usvdmpc_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/usvdmpc DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT usvdmpcTargets NAMESPACE usvdmpc:: DESTINATION ${USVDMPC_CMAKE_DIR})
+set_target_properties(usvdmpc_search PROPERTIES EXPORT_NAME search)
+set_target_properties(usvdmpc_mpi PROPERTIES EXPORT_NAME mpi)
+install(EXPORT usvdmpcSearchTargets NAMESPACE usvdmpc:: DESTINATION ${USVDMPC_CMAKE_DIR})
+install(EXPORT usvdmpcMpiTargets NAMESPACE usvdmpc:: DESTINATION ${USVDMPC_CMAKE_DIR})
+set(USVDMPC_MPI_REQUIRED OFF)
 if(MPI_CXX_FOUND)
-  set(USVDMPC_FIND_MPI "find_dependency(MPI COMPONENTS CXX)")
+  set(USVDMPC_MPI_REQUIRED ON)
 endif()
 # A static library's private dependencies are linked by whoever links it,
-# so the config finds them too.
+# so the config finds them too: the core's always; the optional targets'
+# (usvdmpc::search needs NLopt, usvdmpc::mpi MPI when it was built with it)
+# only where they can be found, so that a user without NLopt or MPI still
+# links the core.
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake.in [=[
 @PACKAGE_INIT@
 include(CMakeFindDependencyMacro)
@@ -191,9 +260,21 @@ find_dependency(Eigen3 3.3 NO_MODULE)
 find_dependency(nlohmann_json 3.9)
 find_dependency(Ceres 2.0)
 find_dependency(OpenMP COMPONENTS CXX)
-find_dependency(NLopt 2.4 CONFIG)
-@USVDMPC_FIND_MPI@
 include("${CMAKE_CURRENT_LIST_DIR}/usvdmpcTargets.cmake")
+find_package(NLopt 2.4 CONFIG QUIET)
+if(NLopt_FOUND)
+  include("${CMAKE_CURRENT_LIST_DIR}/usvdmpcSearchTargets.cmake")
+  set(usvdmpc_search_FOUND TRUE)
+endif()
+set(_usvdmpc_mpi_ok TRUE)
+if(@USVDMPC_MPI_REQUIRED@)
+  find_package(MPI COMPONENTS CXX QUIET)
+  set(_usvdmpc_mpi_ok ${MPI_CXX_FOUND})
+endif()
+if(_usvdmpc_mpi_ok)
+  include("${CMAKE_CURRENT_LIST_DIR}/usvdmpcMpiTargets.cmake")
+  set(usvdmpc_mpi_FOUND TRUE)
+endif()
 check_required_components(usvdmpc)
 ]=])
 configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/usvdmpcConfig.cmake.in

@@ -7,6 +7,8 @@ add_executable(usvdmpc_bench
 target_link_libraries(usvdmpc_bench PRIVATE
   usvdmpc::usvdmpc usvdmpc_testing benchmark::benchmark OpenMP::OpenMP_CXX)
 target_compile_options(usvdmpc_bench PRIVATE ${USVDMPC_WARNINGS})
+# The benchmarks time with the library's internal clock (src/base/clock.h).
+target_include_directories(usvdmpc_bench PRIVATE ${PROJECT_SOURCE_DIR}/src)
 if(USVDMPC_JEMALLOC_FOUND)
   # The allocation counter (bench_support.cc) forwards to jemalloc.
   target_link_libraries(usvdmpc_bench PRIVATE ${USVDMPC_JEMALLOC_LIBRARY})
@@ -25,6 +27,7 @@ set_target_properties(usvdmpc_bench PROPERTIES
 add_executable(usvdmpc_multistart_study multistart_study.cc)
 target_link_libraries(usvdmpc_multistart_study PRIVATE usvdmpc::usvdmpc usvdmpc_testing)
 target_compile_options(usvdmpc_multistart_study PRIVATE ${USVDMPC_WARNINGS})
+target_include_directories(usvdmpc_multistart_study PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_compile_definitions(usvdmpc_multistart_study PRIVATE
   USVDMPC_BENCH_SCENARIO="${PROJECT_SOURCE_DIR}/experiments/paper_faults.json")
 set_target_properties(usvdmpc_multistart_study PROPERTIES

@@ -7,7 +7,7 @@
 #include <memory>
 #include <utility>
 
-#include "usvdmpc/scenario_io.h"
+#include "usvdmpc/io/scenario_io.h"
 
 namespace usvdmpc::bench {
 

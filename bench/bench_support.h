@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "support/bench_instances.h"
-#include "usvdmpc/scenario.h"
+#include "usvdmpc/model/scenario.h"
 
 namespace usvdmpc::bench {
 

@@ -13,9 +13,9 @@
 
 #include "bench_support.h"
 #include "support/bench_instances.h"
-#include "usvdmpc/clock.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
+#include "base/clock.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc::bench {
 namespace {

@@ -21,11 +21,11 @@
 #include <vector>
 
 #include "bench_support.h"
-#include "usvdmpc/clock.h"
-#include "usvdmpc/lower_layer.h"
-#include "usvdmpc/metrics.h"
-#include "usvdmpc/reference_solver.h"
-#include "usvdmpc/upper_layer.h"
+#include "base/clock.h"
+#include "usvdmpc/layers/lower_layer.h"
+#include "usvdmpc/sim/metrics.h"
+#include "usvdmpc/layers/reference_solver.h"
+#include "usvdmpc/layers/upper_layer.h"
 
 namespace usvdmpc::bench {
 namespace {

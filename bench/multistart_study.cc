@@ -26,10 +26,10 @@
 #include <vector>
 
 #include "support/bench_instances.h"
-#include "usvdmpc/reference_solver.h"
-#include "usvdmpc/rng.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/upper_layer.h"
+#include "usvdmpc/layers/reference_solver.h"
+#include "usvdmpc/base/rng.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/layers/upper_layer.h"
 
 namespace usvdmpc {
 namespace {

@@ -4,9 +4,9 @@
 #include <iostream>
 
 #include "common.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/table_export.h"
-#include "usvdmpc/trials_file.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "mc/table_export.h"
+#include "mc/trials_file.h"
 
 namespace usvdmpc::cli {
 

@@ -4,9 +4,9 @@
 #include <iostream>
 
 #include "common.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/summary.h"
-#include "usvdmpc/trials_file.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/summary.h"
+#include "mc/trials_file.h"
 
 namespace usvdmpc::cli {
 

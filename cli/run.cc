@@ -4,10 +4,10 @@
 #include <iostream>
 
 #include "common.h"
-#include "usvdmpc/run_output.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
-#include "usvdmpc/sweep.h"
+#include "usvdmpc/io/run_output.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
+#include "usvdmpc/mc/sweep.h"
 
 namespace usvdmpc::cli {
 

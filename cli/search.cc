@@ -2,7 +2,7 @@
 // robustness score, by NLopt (global, then local) and by random search at the
 // same budget; the result, the worst case as a scenario file and a trials
 // line, and the best score against evaluations.
-#include "usvdmpc/search.h"
+#include "usvdmpc/search/search.h"
 
 #include <chrono>
 #include <cstdio>
@@ -10,9 +10,9 @@
 #include <stdexcept>
 
 #include "common.h"
-#include "usvdmpc/run_output.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/io/run_output.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc::cli {
 

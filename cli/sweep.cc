@@ -5,12 +5,12 @@
 #include <iostream>
 
 #include "common.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/summary.h"
-#include "usvdmpc/sweep.h"
-#include "usvdmpc/sweep_mpi.h"
-#include "usvdmpc/sweep_runner.h"
-#include "usvdmpc/trials_file.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/summary.h"
+#include "usvdmpc/mc/sweep.h"
+#include "usvdmpc/mpi/sweep_mpi.h"
+#include "usvdmpc/mc/sweep_runner.h"
+#include "mc/trials_file.h"
 
 namespace usvdmpc::cli {
 

@@ -3,9 +3,9 @@
 #include <cstdio>
 
 #include "common.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/search.h"
-#include "usvdmpc/sweep.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/search/search.h"
+#include "usvdmpc/mc/sweep.h"
 
 namespace usvdmpc::cli {
 

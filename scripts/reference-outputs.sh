@@ -8,7 +8,7 @@
 # sigma_sweep and a 6-trial detector_sweep (summaries and trials lines), and
 # a 100-trial worst-case search.
 set -euo pipefail
-bin=$1
+bin=$(realpath "$1")
 out=$2
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 ex=$root/experiments

@@ -1,15 +1,15 @@
 // The per-cell accumulators a sweep's statistics come from: exact merges in
 // any order, a state that round-trips, and the statistics they give on
 // hand-made trial records.
-#include "usvdmpc/accumulator.h"
+#include "usvdmpc/mc/accumulator.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/statistics.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/statistics.h"
 
 namespace usvdmpc {
 namespace {

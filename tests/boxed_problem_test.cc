@@ -9,7 +9,7 @@
 #include <cmath>
 #include <vector>
 
-#include "layer_common.h"
+#include "layers/layer_common.h"
 
 namespace usvdmpc::internal {
 namespace {

@@ -14,7 +14,7 @@ trap 'rm -rf "$tmp"' EXIT
 prefix=$tmp/prefix
 
 cmake --install "$build" --prefix "$prefix" > "$tmp/install.log"
-for f in include/usvdmpc/scenario_io.h include/usvdmpc/simulation.h \
+for f in include/usvdmpc/io/scenario_io.h include/usvdmpc/sim/simulation.h \
          lib/cmake/usvdmpc/usvdmpcConfig.cmake lib/cmake/usvdmpc/usvdmpcConfigVersion.cmake \
          lib/cmake/usvdmpc/usvdmpcTargets.cmake bin/usvdmpc; do
   [[ -e $prefix/$f ]] || { echo "FAIL: not installed: $f"; cat "$tmp/install.log"; exit 1; }

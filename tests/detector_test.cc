@@ -4,9 +4,9 @@
 
 #include <gtest/gtest.h>
 
-#include "usvdmpc/detector.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/agent/detector.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc {
 namespace {

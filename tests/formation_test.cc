@@ -1,17 +1,17 @@
 // Generated fleets, presets that own their physics, and a controller model
 // apart from the plant's.
-#include "usvdmpc/formation.h"
+#include "usvdmpc/model/formation.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <set>
 
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
-#include "usvdmpc/topology.h"
-#include "usvdmpc/upper_layer.h"
-#include "usvdmpc/vessel.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
+#include "usvdmpc/net/topology.h"
+#include "usvdmpc/layers/upper_layer.h"
+#include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {
 namespace {

@@ -6,9 +6,9 @@
 
 #include <gtest/gtest.h>
 
-#include "usvdmpc/reference_solver.h"
-#include "usvdmpc/upper_layer.h"
-#include "usvdmpc/lower_layer.h"
+#include "usvdmpc/layers/reference_solver.h"
+#include "usvdmpc/layers/upper_layer.h"
+#include "usvdmpc/layers/lower_layer.h"
 
 namespace usvdmpc {
 namespace {

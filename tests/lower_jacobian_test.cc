@@ -11,10 +11,10 @@
 #include <string>
 #include <vector>
 
-#include "lower_residuals.h"
+#include "layers/lower_residuals.h"
 #include "support/bench_instances.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/vessel.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {
 namespace {

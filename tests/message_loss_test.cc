@@ -8,9 +8,9 @@
 
 #include <gtest/gtest.h>
 
-#include "usvdmpc/network.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/net/network.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc {
 namespace {

@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "support/metric_scenarios.h"
-#include "usvdmpc/metrics.h"
+#include "usvdmpc/sim/metrics.h"
 
 namespace usvdmpc {
 namespace {

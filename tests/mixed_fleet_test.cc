@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
-#include "usvdmpc/vessel.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
+#include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {
 namespace {

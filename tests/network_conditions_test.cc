@@ -10,12 +10,12 @@
 
 #include <gtest/gtest.h>
 
-#include "usvdmpc/network.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
-#include "usvdmpc/summary.h"
-#include "usvdmpc/sweep.h"
-#include "usvdmpc/sweep_runner.h"
+#include "usvdmpc/net/network.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
+#include "usvdmpc/mc/summary.h"
+#include "usvdmpc/mc/sweep.h"
+#include "usvdmpc/mc/sweep_runner.h"
 
 namespace usvdmpc {
 namespace {

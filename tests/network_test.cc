@@ -3,8 +3,8 @@
 
 #include <gtest/gtest.h>
 
-#include "usvdmpc/geometry.h"
-#include "usvdmpc/network.h"
+#include "usvdmpc/base/geometry.h"
+#include "usvdmpc/net/network.h"
 
 namespace usvdmpc {
 namespace {

@@ -7,8 +7,8 @@
 
 #include <gtest/gtest.h>
 
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc {
 namespace {

@@ -1,6 +1,6 @@
 // Curved reference paths (`reference.path`): the geometry of segments and
 // arcs, the scenario keys, and the closed loop through turns.
-#include "usvdmpc/path.h"
+#include "usvdmpc/model/path.h"
 
 #include <gtest/gtest.h>
 
@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc {
 namespace {

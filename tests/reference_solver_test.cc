@@ -2,7 +2,7 @@
 // analytic Jacobians against central differences, first-order optimality
 // (projected gradient) and feasibility of the solutions, local optimality
 // against random feasible perturbations, and bound activity.
-#include "usvdmpc/reference_solver.h"
+#include "usvdmpc/layers/reference_solver.h"
 
 #include <algorithm>
 #include <cmath>
@@ -13,7 +13,7 @@
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
 
-#include "usvdmpc/geometry.h"
+#include "usvdmpc/base/geometry.h"
 
 namespace usvdmpc {
 namespace {

@@ -3,7 +3,7 @@
 // the operating points.
 #include <gtest/gtest.h>
 
-#include "usvdmpc/summary.h"
+#include "usvdmpc/mc/summary.h"
 
 namespace usvdmpc {
 namespace {

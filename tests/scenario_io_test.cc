@@ -1,4 +1,4 @@
-#include "usvdmpc/scenario_io.h"
+#include "usvdmpc/io/scenario_io.h"
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>

@@ -7,9 +7,9 @@
 #include <limits>
 
 #include "support/metric_scenarios.h"
-#include "usvdmpc/metrics.h"
-#include "usvdmpc/run_output.h"
-#include "usvdmpc/summary.h"
+#include "usvdmpc/sim/metrics.h"
+#include "usvdmpc/io/run_output.h"
+#include "usvdmpc/mc/summary.h"
 
 namespace usvdmpc {
 namespace {

@@ -2,14 +2,14 @@
 // independent of the thread count, random search drawing what a sweep draws,
 // and the optimiser finding a known worst case at least as well as random
 // search on a cheap scenario.
-#include "usvdmpc/search.h"
+#include "usvdmpc/search/search.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <string>
 
-#include "usvdmpc/scenario_io.h"
+#include "usvdmpc/io/scenario_io.h"
 
 namespace usvdmpc {
 namespace {

@@ -9,9 +9,9 @@
 
 #include <gtest/gtest.h>
 
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/sensing.h"
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/sensing.h"
+#include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc {
 namespace {

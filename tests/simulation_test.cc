@@ -2,7 +2,7 @@
 // the controller falls back on its warm start, the failure is counted and
 // logged as a solver_failure event, the trial carries on, and a trial whose
 // vessels ran on the fallback alone is not a success.
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/sim/simulation.h"
 
 #include <gtest/gtest.h>
 
@@ -10,7 +10,7 @@
 #include <functional>
 #include <vector>
 
-#include "usvdmpc/scenario_io.h"
+#include "usvdmpc/io/scenario_io.h"
 
 namespace usvdmpc {
 namespace {

@@ -12,11 +12,11 @@
 #include <vector>
 
 #include "support/bench_instances.h"
-#include "usvdmpc/lower_layer.h"
-#include "usvdmpc/reference_solver.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
-#include "usvdmpc/upper_layer.h"
+#include "usvdmpc/layers/lower_layer.h"
+#include "usvdmpc/layers/reference_solver.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
+#include "usvdmpc/layers/upper_layer.h"
 
 namespace usvdmpc {
 namespace {

@@ -1,4 +1,4 @@
-#include "usvdmpc/statistics.h"
+#include "usvdmpc/mc/statistics.h"
 
 #include <gtest/gtest.h>
 
@@ -6,7 +6,7 @@
 #include <random>
 #include <vector>
 
-#include "usvdmpc/metrics.h"
+#include "usvdmpc/sim/metrics.h"
 
 namespace usvdmpc {
 namespace {

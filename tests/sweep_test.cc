@@ -1,4 +1,4 @@
-#include "usvdmpc/sweep.h"
+#include "usvdmpc/mc/sweep.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -17,12 +17,12 @@
 #include <map>
 #include <mutex>
 
-#include "usvdmpc/rng.h"
-#include "usvdmpc/run_output.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/summary.h"
-#include "usvdmpc/sweep_runner.h"
-#include "usvdmpc/trials_file.h"
+#include "usvdmpc/base/rng.h"
+#include "usvdmpc/io/run_output.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/summary.h"
+#include "usvdmpc/mc/sweep_runner.h"
+#include "mc/trials_file.h"
 
 namespace usvdmpc {
 namespace {

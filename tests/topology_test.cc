@@ -1,4 +1,4 @@
-#include "usvdmpc/topology.h"
+#include "usvdmpc/net/topology.h"
 
 #include <gtest/gtest.h>
 

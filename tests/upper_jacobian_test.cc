@@ -11,9 +11,9 @@
 #include <vector>
 
 #include "support/bench_instances.h"
-#include "upper_residuals.h"
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/upper_layer.h"
+#include "layers/upper_residuals.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/layers/upper_layer.h"
 
 namespace usvdmpc {
 namespace {

@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "usvdmpc/vessel.h"
+#include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {
 namespace {

@@ -3,8 +3,8 @@
 #include <cstdio>
 #include <string>
 
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/sim/simulation.h"
 
 int main(int argc, char** argv) {
   if (argc != 2) {

@@ -14,10 +14,10 @@ find_package(nlohmann_json 3.9 REQUIRED)
 
 set(src ${USVDMPC_SOURCE_DIR}/src)
 add_executable(readers_fuzz readers_fuzz.cc
-  ${src}/scenario_io.cc ${src}/sweep.cc ${src}/scenario.cc ${src}/topology.cc ${src}/vessel.cc ${src}/formation.cc
-  ${src}/path.cc)
+  ${src}/io/scenario_io.cc ${src}/mc/sweep.cc ${src}/model/scenario.cc ${src}/net/topology.cc
+  ${src}/model/vessel.cc ${src}/model/formation.cc ${src}/model/path.cc)
 target_compile_features(readers_fuzz PRIVATE cxx_std_20)
-target_include_directories(readers_fuzz PRIVATE ${USVDMPC_SOURCE_DIR}/include)
+target_include_directories(readers_fuzz PRIVATE ${USVDMPC_SOURCE_DIR}/include ${src})
 target_link_libraries(readers_fuzz PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json)
 set(fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
 target_compile_options(readers_fuzz PRIVATE ${fuzz_flags})

@@ -13,8 +13,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "usvdmpc/scenario_io.h"
-#include "usvdmpc/sweep.h"
+#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/sweep.h"
 
 namespace {
 

@@ -5,9 +5,9 @@
 #include <stdexcept>
 #include <utility>
 
-#include "usvdmpc/geometry.h"
-#include "usvdmpc/rng.h"
-#include "usvdmpc/simulation.h"
+#include "usvdmpc/base/geometry.h"
+#include "usvdmpc/base/rng.h"
+#include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc {
 

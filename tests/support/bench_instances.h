@@ -9,10 +9,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "usvdmpc/lower_layer.h"
-#include "usvdmpc/scenario.h"
-#include "usvdmpc/upper_layer.h"
-#include "usvdmpc/vessel.h"
+#include "usvdmpc/layers/lower_layer.h"
+#include "usvdmpc/model/scenario.h"
+#include "usvdmpc/layers/upper_layer.h"
+#include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {
 

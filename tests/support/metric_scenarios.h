@@ -4,7 +4,7 @@
 #include <initializer_list>
 #include <vector>
 
-#include "usvdmpc/scenario.h"
+#include "usvdmpc/model/scenario.h"
 
 namespace usvdmpc {
 

@@ -1,0 +1,155 @@
+// Messages between vessels and the faults that corrupt them (SPEC §6.2-§6.3).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "usvdmpc/model/scenario.h"
+
+namespace usvdmpc {
+
+// What vessel j sends at step s: its pose z_j(s), its assumed trajectory
+// z_j^a(k|s+1) for k = 0..Np (time s+1+k) and its estimate of the leader's
+// reference position for step s+1.
+// What the network's channel did to the messages of a trial (SPEC §15
+// `network`; `metrics.network`).
+struct NetworkCounts {
+  long long messages = 0;  // handed to the channel: sent on a link not declared failed and not dropped by a fault
+  long long lost = 0;      // of them, lost by `loss` or `burst`
+  long long delayed = 0;   // of them, delivered with a delay of at least one step
+  long long stale = 0;     // arrived after a later-sent one was accepted: discarded unverified
+};
+
+struct Message {
+  int sent_step = -1;  // -1: the initial message accepted before step 0
+  Eigen::Vector3d pose = Eigen::Vector3d::Zero();
+  std::vector<Eigen::Vector3d> assumed;
+  Eigen::Vector2d reference = Eigen::Vector2d::Zero();
+};
+
+// Position that message m predicts for step t: its assumed trajectory
+// advanced to t, extrapolated at the last segment's velocity beyond its end
+// (a receiver keeps the last accepted message "advanced in time").
+Eigen::Vector3d PredictedPose(const Message& m, int t);
+
+// The message's assumed trajectory re-indexed for step t: out[k] is the
+// pose it predicts for t + k, k = 0..np.
+void AlignedTrajectory(const Message& m, int t, int np, std::vector<Eigen::Vector3d>* out);
+
+// The message's reference estimate advanced to step t along the path, with
+// `path_step` the reference displacement per step.
+Eigen::Vector2d AdvancedReference(const Message& m, int t, const Eigen::Vector2d& path_step);
+
+// Corrupts a message on the link sender -> receiver (1-based) sent at step t
+// according to the scenario's faults, in the order listed. Returns nullopt
+// when the message is dropped. `replay_store[f]` keeps the genuine message of
+// fault f's start step for `replay`. Noise draws come from the counter-based
+// stream (seed, trial, link noise, fault, step), so they do not depend on
+// what else was drawn.
+std::optional<Message> DeliverMessage(const Scenario& scenario,
+                                      int sender,
+                                      int receiver,
+                                      int t,
+                                      const Message& genuine,
+                                      uint64_t seed,
+                                      uint64_t trial,
+                                      std::vector<std::optional<Message>>* replay_store);
+
+// True when fault f corrupts messages on sender -> receiver at step t.
+bool FaultActiveOnLink(const FaultConfig& f, int sender, int receiver, int t);
+
+// True when the message sent at step t on sender -> receiver (1-based) is
+// lost (SPEC §15 `network`): a Bernoulli draw with the link's probability
+// from the stream (seed, trial, message loss, sender << 16 | receiver, t),
+// so whether it is lost depends on nothing else; never drawn when the
+// probability is 0.
+bool MessageLost(const NetworkConfig& network,
+                 int sender,
+                 int receiver,
+                 int t,
+                 uint64_t seed,
+                 uint64_t trial);
+
+// The key of link sender -> receiver (1-based) in the counter-based streams.
+inline uint64_t LinkKey(int sender, int receiver) {
+  return static_cast<uint64_t>(sender) << 16 | static_cast<uint64_t>(receiver);
+}
+
+// The Gilbert-Elliott chain of one link (SPEC §15 `network.burst`): its state
+// at step t comes from the state at t - 1 and the uniform draw of the stream
+// (seed, trial, burst chain, link, t); the state at step 0 from the
+// stationary law, P(bad) = p / (p + r). It is advanced over every step,
+// whether or not a message is sent, so the state at t depends on (seed,
+// trial, link, t) alone. Whether the message of step t is lost is a draw
+// from (seed, trial, burst loss, link, t) at the loss probability of that
+// state (never drawn at probability 0 or 1).
+class BurstChain {
+ public:
+  BurstChain() = default;
+  BurstChain(const BurstConfig& config, uint64_t seed, uint64_t trial, uint64_t link);
+  // The state at step t >= 0 (fastest when t does not decrease).
+  bool BadAt(int t);
+  bool Lost(int t);
+
+ private:
+  BurstConfig c_;
+  uint64_t seed_ = 0, trial_ = 0, link_ = 0;
+  int step_ = -1;  // the step `bad_` is the state of; -1: none yet
+  bool bad_ = false;
+};
+
+// The delay in steps of the message sent at step t on a link: the
+// latency's min when min = max, else a uniform integer draw on [min, max]
+// from the stream (seed, trial, latency, link, t).
+int LatencyDraw(const LatencyConfig& latency, uint64_t seed, uint64_t trial, uint64_t link, int t);
+
+// The network of one trial. A message sent at step t on a link goes through
+// the scenario's link and vessel faults first (DeliverMessage, as sent: a
+// fault window is of send steps, and what a replay records does not depend
+// on the channel), then the channel may lose it (MessageLost, then the
+// link's BurstChain), and what is left arrives at step t + d (LatencyDraw),
+// or, with `network.out_of_order: "hold"`, not before the messages sent
+// before it on the link: at max(t + d, the previous message's arrival).
+class Network {
+ public:
+  Network(const Scenario& scenario, uint64_t seed, uint64_t trial);
+  // Hands the genuine message of step t on sender -> receiver (1-based) to
+  // the channel.
+  void Send(int sender, int receiver, int t, const Message& genuine);
+  // The messages on sender -> receiver that arrive by step t and have not
+  // arrived before, in the order they were sent; valid until the next call
+  // for that link.
+  const std::vector<Message>& Arrive(int sender, int receiver, int t);
+  // The first step at which a message can arrive on the link: its least
+  // latency. Before it nothing is due, so nothing is missing.
+  int FirstDue(int sender, int receiver) const;
+  const NetworkCounts& counts() const { return counts_; }
+
+ private:
+  struct InFlight {
+    int arrival = 0;
+    Message message;
+  };
+  struct Channel {
+    bool ready = false;
+    LatencyConfig latency;
+    bool bursts = false;
+    BurstChain burst;
+    std::vector<InFlight> in_flight;  // in send order
+    int last_arrival = 0;             // of the last message sent (`hold` keeps arrivals in order)
+    std::vector<Message> arrived;
+  };
+  Channel& ChannelOf(int sender, int receiver);
+
+  const Scenario& s_;
+  uint64_t seed_, trial_;
+  int n_ = 0;
+  std::vector<std::optional<Message>> replay_store_;
+  std::vector<Channel> channels_;  // n x n, by (sender - 1) n + receiver - 1
+  NetworkCounts counts_;
+};
+
+}  // namespace usvdmpc
