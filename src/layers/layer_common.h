@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "usvdmpc/base/geometry.h"
+#include "usvdmpc/layers/limits.h"
 #include "usvdmpc/layers/upper_layer.h"
 
 namespace usvdmpc::internal {
@@ -27,9 +28,6 @@ T WrappedDifference(const T& d) {
   const double a = ScalarPart(d);
   return d + (WrapAngle(a) - a);
 }
-
-// Largest control horizon with a compile-time sized Ceres cost function.
-constexpr int kMaxControlHorizon = 20;
 
 // Calls f.template operator()<NC>() for the runtime value nc in 1..kMax.
 template <int NC = 1, typename F>

@@ -14,6 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "usvdmpc/layers/limits.h"
 #include "usvdmpc/model/scenario.h"
 
 namespace usvdmpc {
@@ -35,8 +36,7 @@ class InputError : public std::runtime_error {
 // output. 50 vessels with N_p 20 and N_c 19 are well inside them.
 inline constexpr int kMaxSteps = 10'000;
 inline constexpr int kMaxVessels = 64;
-inline constexpr int kMaxHorizon = 30;         // horizon.np, lower.np
-inline constexpr int kMaxControlHorizon = 20;  // horizon.nc, lower.nc (compiled-in sizes)
+// kMaxHorizon and kMaxControlHorizon (N_p, N_c): layers/limits.h.
 inline constexpr int kMaxLowerSubsteps = 100;
 inline constexpr int kMaxFaults = 1'000;
 inline constexpr int kMaxPathPieces = 1'000;
