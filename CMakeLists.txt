@@ -93,6 +93,7 @@ set(USVDMPC_CORE_SOURCES
   src/io/run_output.cc
   src/io/scenario_io.cc
   src/mc/accumulator.cc
+  src/mc/evaluator.cc
   src/mc/progress.cc
   src/mc/statistics.cc
   src/mc/summary.cc
@@ -133,7 +134,7 @@ target_compile_options(usvdmpc_search PRIVATE ${USVDMPC_WARNINGS})
 add_library(usvdmpc_mpi src/mpi/sweep_mpi.cc)
 add_library(usvdmpc::mpi ALIAS usvdmpc_mpi)
 target_include_directories(usvdmpc_mpi PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(usvdmpc_mpi PUBLIC usvdmpc)
+target_link_libraries(usvdmpc_mpi PUBLIC usvdmpc PRIVATE OpenMP::OpenMP_CXX)
 target_compile_options(usvdmpc_mpi PRIVATE ${USVDMPC_WARNINGS})
 if(MPI_CXX_FOUND)
   target_compile_definitions(usvdmpc_mpi PRIVATE USVDMPC_HAVE_MPI=1)

@@ -12,6 +12,7 @@
 #include "common.h"
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/evaluator.h"
 #include "usvdmpc/sim/simulation.h"
 
 namespace usvdmpc::cli {
@@ -85,18 +86,12 @@ int Search(const std::vector<std::string>& args) {
   if (worst.evaluation) {
     worst_document = SearchPointDocument(spec, worst.evaluation->values);
     const Scenario scenario = ScenarioFromJson(worst_document, spec.source);
-    TrialOptions trial;
-    trial.seed = spec.seed;
-    trial.trial_index = static_cast<uint64_t>(worst.replication);
-    trial.record_trace = false;
-    TrialWorkspace workspace;
-    const TrialResult r = RunTrial(scenario, trial, &workspace);
-    replay.record.trial = worst.replication;
-    replay.record.status = TrialStatus::kCompleted;
-    replay.record.metrics = r.metrics;
-    replay.record.upper = TotalsOf(r.upper);
-    replay.record.lower = TotalsOf(r.lower);
-    replay.score = ScoreOf(r.metrics.scores, spec.objective.score);
+    TrialEvaluator evaluator;
+    replay.record = evaluator.Evaluate(TrialPoint{0, worst.replication, spec.seed}, scenario);
+    if (replay.record.status != TrialStatus::kCompleted) {
+      throw std::runtime_error("the worst case's replay failed: " + replay.record.error);
+    }
+    replay.score = ScoreOf(replay.record.metrics.scores, spec.objective.score);
   }
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

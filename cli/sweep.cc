@@ -229,8 +229,7 @@ int Sweep(const std::vector<std::string>& args) {
       journal->Append(TrialLineJson(spec, record).dump());
     };
   }
-  options.progress = root ? ProgressReporter::ModeFor(progress, stderr)
-                          : ProgressReporter::Mode::kNone;
+  options.progress = root && progress;
   options.stop = &g_stop;
   SweepResult result;
   {

@@ -1,4 +1,4 @@
-#include "usvdmpc/mc/progress.h"
+#include "mc/progress.h"
 
 #include <unistd.h>
 

@@ -4,13 +4,15 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <condition_variable>
 #include <deque>
 #include <exception>
 #include <mutex>
 #include <stdexcept>
 
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/evaluator.h"
+#include "mc/progress.h"
 #include "mc/sweep_scheduler.h"
 
 namespace usvdmpc {
@@ -44,46 +46,6 @@ bool StopRuleMet(const StopRule& rule, const CellAccumulator& cell) {
   return ci[1] - ci[0] <= rule.ci_width;
 }
 
-TrialRecord RunSweepTrial(const SweepSpec& spec,
-                          long long cell,
-                          long long trial,
-                          std::unique_ptr<TrialWorkspace>* workspace,
-                          TrialResult* result) {
-  TrialRecord record;
-  record.cell = cell;
-  record.trial = trial;
-  try {
-    Scenario scenario;
-    try {
-      const TrialDocument doc = MakeTrialDocument(spec, cell, static_cast<uint64_t>(trial));
-      scenario = ScenarioFromJson(doc.scenario, spec.source);
-    } catch (const InputError& e) {
-      record.status = TrialStatus::kInvalid;
-      record.error = e.json_path().empty() ? e.message() : e.json_path() + ": " + e.message();
-      return record;
-    }
-    if (!*workspace) *workspace = std::make_unique<TrialWorkspace>();
-    TrialOptions options;
-    options.seed = spec.seed;
-    options.trial_index = static_cast<uint64_t>(trial);
-    options.record_trace = false;
-    *result = RunTrial(scenario, options, workspace->get());
-    record.metrics = result->metrics;
-    record.upper = TotalsOf(result->upper);
-    record.lower = TotalsOf(result->lower);
-    record.status = TrialStatus::kCompleted;
-  } catch (const std::exception& e) {
-    record.status = TrialStatus::kFailed;
-    record.error = e.what();
-    workspace->reset();  // its solvers may be in any state now
-  } catch (...) {
-    record.status = TrialStatus::kFailed;
-    record.error = "unknown exception";
-    workspace->reset();
-  }
-  return record;
-}
-
 SweepResult RunSweep(const SweepSpec& spec,
                      const SweepRunOptions& options,
                      std::vector<CellAccumulator> initial) {
@@ -110,7 +72,9 @@ SweepResult RunSweep(const SweepSpec& spec,
                                 &result.stopped_by_rule);
 
   const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
-  ProgressReporter progress(scheduler.Planned(), options.progress);
+  TrialEvaluator evaluator;  // a workspace per trial running at a time
+  ProgressReporter progress(scheduler.Planned(),
+                            ProgressReporter::ModeFor(options.progress, stderr));
   std::mutex error_mutex;
   std::exception_ptr callback_error;
   long long trials_run = 0;
@@ -120,15 +84,12 @@ SweepResult RunSweep(const SweepSpec& spec,
   {
 #pragma omp single
     used_threads = omp_get_num_threads();
-    // Created lazily inside the trial's try block, so that a failure to
-    // build one is a failed trial and not an exception leaving the region.
-    std::unique_ptr<TrialWorkspace> workspace;
     TrialResult trial_result;
     long long index = 0;
     while (scheduler.Next(&index)) {
       const long long cell = index / spec.trials;
       const TrialRecord record =
-          RunSweepTrial(spec, cell, index % spec.trials, &workspace, &trial_result);
+          evaluator.EvaluateSweepTrial(spec, cell, index % spec.trials, &trial_result);
       TrialTiming timing;
       if (record.status == TrialStatus::kCompleted) {
         timing.upper = &trial_result.upper;

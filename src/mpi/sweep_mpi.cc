@@ -14,7 +14,8 @@
 #include <string>
 
 #include "mc/sweep_scheduler.h"
-#include "usvdmpc/mc/progress.h"
+#include "mc/progress.h"
+#include "usvdmpc/mc/evaluator.h"
 #include "usvdmpc/mc/summary.h"
 
 namespace usvdmpc {
@@ -42,7 +43,8 @@ json ReceiveJson(int from, int tag, int* source) {
   return json::parse(text);
 }
 
-// A worker's block: its trials with OpenMP threads, the touched cells'
+// A worker's block: its trials with OpenMP threads (the one evaluator, as
+// a one-process sweep runs them), the touched cells'
 // accumulators and, when asked, the trial records.
 json RunBlock(const SweepSpec& spec,
               const std::vector<long long>& indices,
@@ -54,9 +56,9 @@ json RunBlock(const SweepSpec& spec,
   std::vector<char> ran(indices.size(), 0);
   const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
   const long long n = static_cast<long long>(indices.size());
+  TrialEvaluator evaluator;
 #pragma omp parallel num_threads(threads)
   {
-    std::unique_ptr<TrialWorkspace> workspace;
     TrialResult result;
 #pragma omp for schedule(dynamic, 1)
     for (long long i = 0; i < n; ++i) {
@@ -64,7 +66,7 @@ json RunBlock(const SweepSpec& spec,
       const long long index = indices[static_cast<size_t>(i)];
       const long long cell = index / spec.trials;
       const TrialRecord record =
-          RunSweepTrial(spec, cell, index % spec.trials, &workspace, &result);
+          evaluator.EvaluateSweepTrial(spec, cell, index % spec.trials, &result);
       TrialTiming timing;
       if (record.status == TrialStatus::kCompleted) {
         timing = {&result.upper, &result.lower, &result.timing};
@@ -153,7 +155,8 @@ SweepResult RunSweepMpi(const MpiSession& session,
   std::vector<std::mutex> stripes(1);  // one thread here: the scheduler's rule checks only
   internal::Scheduler scheduler(spec, options, &result.accumulators, &stripes,
                                 &result.stopped_by_rule);
-  ProgressReporter progress(scheduler.Planned(), options.progress);
+  ProgressReporter progress(scheduler.Planned(),
+                            ProgressReporter::ModeFor(options.progress, stderr));
   std::deque<int> parked;  // ranks waiting for a block a stopping rule may open
   int active = session.size() - 1;
   const auto start = std::chrono::steady_clock::now();

@@ -18,6 +18,7 @@
 #include <utility>
 
 #include "usvdmpc/mc/accumulator.h"
+#include "usvdmpc/mc/evaluator.h"
 #include "usvdmpc/base/build_info.h"
 #include "usvdmpc/base/rng.h"
 #include "usvdmpc/io/run_output.h"
@@ -323,54 +324,27 @@ std::string PointKey(const std::vector<json>& values) { return json(values).dump
 
 // --- Evaluation ----------------------------------------------------------------
 
-// One workspace per running trial, reused: a search runs trials from nested
-// places (arms in parallel, or replications in parallel), so a pool rather
-// than one per OpenMP thread number.
-class WorkspacePool {
- public:
-  std::unique_ptr<TrialWorkspace> Acquire() {
-    std::lock_guard<std::mutex> lock(mutex_);
-    if (free_.empty()) return std::make_unique<TrialWorkspace>();
-    std::unique_ptr<TrialWorkspace> w = std::move(free_.back());
-    free_.pop_back();
-    return w;
-  }
-  void Release(std::unique_ptr<TrialWorkspace> w) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    free_.push_back(std::move(w));
-  }
-
- private:
-  std::mutex mutex_;
-  std::vector<std::unique_ptr<TrialWorkspace>> free_;
-};
-
 struct TrialOutcomeOfPoint {
   bool ok = false;
   std::string error;
   double score = std::numeric_limits<double>::quiet_NaN();
 };
 
-// Replication r of a scenario: its score, or why there is none.
+// Replication r of a scenario (trial r of the point, with the search's
+// seed): its score, or why there is none.
 TrialOutcomeOfPoint RunReplication(const SearchSpec& spec,
                                    const Scenario& scenario,
                                    int r,
-                                   WorkspacePool* pool) {
+                                   TrialEvaluator* evaluator) {
   TrialOutcomeOfPoint out;
-  std::unique_ptr<TrialWorkspace> workspace = pool->Acquire();
-  try {
-    TrialOptions options;
-    options.seed = spec.seed;
-    options.trial_index = static_cast<uint64_t>(r);
-    options.record_trace = false;
-    const TrialResult result = RunTrial(scenario, options, workspace.get());
-    out.score = ScoreOf(result.metrics.scores, spec.objective.score);
-    out.ok = std::isfinite(out.score);
-    if (!out.ok) out.error = "the score is not finite";
-    pool->Release(std::move(workspace));
-  } catch (const std::exception& e) {
-    out.error = e.what();  // the workspace is dropped: its solvers may be in any state
+  const TrialRecord record = evaluator->Evaluate(TrialPoint{0, r, spec.seed}, scenario);
+  if (record.status != TrialStatus::kCompleted) {
+    out.error = record.error;
+    return out;
   }
+  out.score = ScoreOf(record.metrics.scores, spec.objective.score);
+  out.ok = std::isfinite(out.score);
+  if (!out.ok) out.error = "the score is not finite";
   return out;
 }
 
@@ -393,7 +367,7 @@ bool PointScenario(const SearchSpec& spec,
     *scenario = ScenarioFromJson(SearchPointDocument(spec, values), spec.source);
     return true;
   } catch (const InputError& e) {
-    *error = (e.json_path().empty() ? "" : e.json_path() + ": ") + e.message();
+    *error = TrialErrorText(e);
     return false;
   }
 }
@@ -402,7 +376,7 @@ bool PointScenario(const SearchSpec& spec,
 SearchEvaluation EvaluatePoint(const SearchSpec& spec,
                                std::vector<json> values,
                                int threads,
-                               WorkspacePool* pool) {
+                               TrialEvaluator* evaluator) {
   SearchEvaluation ev;
   ev.values = std::move(values);
   Scenario scenario;
@@ -416,7 +390,7 @@ SearchEvaluation EvaluatePoint(const SearchSpec& spec,
   const int used = std::max(1, std::min(threads, R));
 #pragma omp parallel for num_threads(used) schedule(dynamic, 1) if (used > 1)
   for (int r = 0; r < R; ++r)
-    outcomes[static_cast<size_t>(r)] = RunReplication(spec, scenario, r, pool);
+    outcomes[static_cast<size_t>(r)] = RunReplication(spec, scenario, r, evaluator);
   for (const TrialOutcomeOfPoint& o : outcomes) {
     if (!o.ok && ev.valid) {
       ev.valid = false;
@@ -466,14 +440,14 @@ class ArmRun {
   ArmRun(const SearchSpec& spec,
          const Coordinates& coords,
          ArmState* state,
-         WorkspacePool* pool,
+         TrialEvaluator* evaluator,
          int threads,
          long long budget,
          std::string phase)
       : spec_(spec),
         coords_(coords),
         state_(state),
-        pool_(pool),
+        evaluator_(evaluator),
         threads_(threads),
         remaining_(budget),
         phase_(std::move(phase)) {}
@@ -489,7 +463,7 @@ class ArmRun {
       return Minimised(spec_.objective, hit->second);
     }
     if (remaining_ <= 0) return kPenalty;
-    SearchEvaluation ev = EvaluatePoint(spec_, std::move(values), threads_, pool_);
+    SearchEvaluation ev = EvaluatePoint(spec_, std::move(values), threads_, evaluator_);
     ev.phase = phase_;
     ev.arm = state_->arm;
     --remaining_;
@@ -568,7 +542,7 @@ class ArmRun {
   const SearchSpec& spec_;
   const Coordinates& coords_;
   ArmState* state_;
-  WorkspacePool* pool_;
+  TrialEvaluator* evaluator_;
   int threads_;
   long long remaining_;
   std::string phase_;
@@ -613,7 +587,7 @@ std::vector<long long> Rank(std::vector<long long> arms, const std::vector<ArmSt
 
 SearchMethodResult RunOptimizer(const SearchSpec& spec,
                                 int threads,
-                                WorkspacePool* pool,
+                                TrialEvaluator* evaluator,
                                 bool progress) {
   SearchMethodResult method;
   const Coordinates coords = CoordinatesOf(spec);
@@ -648,8 +622,8 @@ SearchMethodResult RunOptimizer(const SearchSpec& spec,
     std::vector<std::unique_ptr<ArmRun>> runs(alive.size());
     for (size_t i = 0; i < alive.size(); ++i) {
       const long long share = budget / n_alive + (static_cast<long long>(i) < budget % n_alive);
-      runs[i] = std::make_unique<ArmRun>(spec, coords, &states[static_cast<size_t>(alive[i])], pool,
-                                         outer <= 1 ? threads : 1, share, "global");
+      runs[i] = std::make_unique<ArmRun>(spec, coords, &states[static_cast<size_t>(alive[i])],
+                                         evaluator, outer <= 1 ? threads : 1, share, "global");
     }
     if (outer <= 1) {
       for (size_t i = 0; i < runs.size(); ++i) {
@@ -727,7 +701,7 @@ SearchMethodResult RunOptimizer(const SearchSpec& spec,
         // last pass takes whatever remains.
         const long long share =
             std::max<long long>(1, (points - used) / static_cast<long long>(ranked.size() - i));
-        ArmRun run(spec, coords, &states[static_cast<size_t>(ranked[i])], pool, threads, share,
+        ArmRun run(spec, coords, &states[static_cast<size_t>(ranked[i])], evaluator, threads, share,
                    "local");
         run.Optimise(
             o.local,
@@ -761,7 +735,7 @@ SearchMethodResult RunOptimizer(const SearchSpec& spec,
 
 // Random search: point k from the draws a sweep with random = box makes for
 // trial k, skipping repeats, evaluated in parallel over (point, replication).
-SearchMethodResult RunRandom(const SearchSpec& spec, int threads, WorkspacePool* pool) {
+SearchMethodResult RunRandom(const SearchSpec& spec, int threads, TrialEvaluator* evaluator) {
   SearchMethodResult method;
   const Coordinates coords = CoordinatesOf(spec);
   SweepSpec draws;
@@ -799,7 +773,7 @@ SearchMethodResult RunRandom(const SearchSpec& spec, int threads, WorkspacePool*
     const size_t i = static_cast<size_t>(t / R);
     if (!valid[i]) continue;
     outcomes[static_cast<size_t>(t)] =
-        RunReplication(spec, scenarios[i], static_cast<int>(t % R), pool);
+        RunReplication(spec, scenarios[i], static_cast<int>(t % R), evaluator);
   }
   std::vector<SearchEvaluation> evaluations;
   for (long long i = 0; i < n; ++i) {
@@ -990,9 +964,9 @@ SearchResult RunSearch(const SearchSpec& spec, const SearchRunOptions& options) 
   SearchResult result;
   const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
   result.threads = threads;
-  WorkspacePool pool;
+  TrialEvaluator evaluator;
   auto start = std::chrono::steady_clock::now();
-  result.optimizer = RunOptimizer(spec, threads, &pool, options.progress);
+  result.optimizer = RunOptimizer(spec, threads, &evaluator, options.progress);
   auto now = std::chrono::steady_clock::now();
   result.optimizer.wall_seconds = std::chrono::duration<double>(now - start).count();
   if (options.progress) {
@@ -1000,7 +974,7 @@ SearchResult RunSearch(const SearchSpec& spec, const SearchRunOptions& options) 
                  result.optimizer.evaluations.size(), result.optimizer.wall_seconds);
   }
   start = now;
-  result.random = RunRandom(spec, threads, &pool);
+  result.random = RunRandom(spec, threads, &evaluator);
   result.random.wall_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;

@@ -1,7 +1,7 @@
-// Running a sweep (SPEC §12): trials in parallel with OpenMP (one
-// TrialWorkspace per thread), each finished trial added to its cell's
-// accumulator and handed to an optional callback (trials.jsonl), a share of
-// the trials for one shard, already-finished trials skipped (resume), an
+// Running a sweep (SPEC §12): trials in parallel with OpenMP, each run by
+// the one evaluator (evaluator.h: a TrialWorkspace per running trial), each
+// finished trial added to its cell's accumulator and handed to an optional
+// callback (trials.jsonl), a share of the trials for one shard, already-finished trials skipped (resume), an
 // optional sequential stopping rule, and a stop flag for signals.
 //
 // Determinism: a trial's result depends on (seed, cell, k) alone and the
@@ -19,7 +19,6 @@
 #include <vector>
 
 #include "usvdmpc/mc/accumulator.h"
-#include "usvdmpc/mc/progress.h"
 #include "usvdmpc/mc/sweep.h"
 
 namespace usvdmpc {
@@ -50,7 +49,9 @@ class TrialSet {
 
 struct SweepRunOptions {
   int threads = 0;  // 0: OpenMP's default
-  ProgressReporter::Mode progress = ProgressReporter::Mode::kNone;
+  // Progress on stderr: a bar redrawn in place on a terminal, a line every
+  // few seconds into a file or pipe.
+  bool progress = false;
   Shard shard;
   // Flat indices to run (tests of order independence); empty: the shard's.
   std::vector<long long> only;
@@ -84,14 +85,6 @@ struct SweepResult {
 SweepResult RunSweep(const SweepSpec& spec,
                      const SweepRunOptions& options = {},
                      std::vector<CellAccumulator> initial = {});
-
-// Runs trial k of `cell` on `workspace` (created when null); the record's
-// status says whether it completed.
-TrialRecord RunSweepTrial(const SweepSpec& spec,
-                          long long cell,
-                          long long trial,
-                          std::unique_ptr<TrialWorkspace>* workspace,
-                          TrialResult* result);
 
 // The rate a stopping rule watches and whether its Wilson interval is narrow
 // enough; false while the rate has no denominator.

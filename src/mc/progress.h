@@ -1,6 +1,8 @@
 // Progress of a long parallel job on stderr (SPEC §14 `sweep`): a bar
 // redrawn in place when stderr is a terminal, plain lines every few seconds
 // when it is a file or pipe (logs stay readable), nothing when disabled.
+// Internal to the runners (sweep_runner.cc, sweep_mpi.cc): a library user
+// asks for it with SweepRunOptions::progress.
 #pragma once
 
 #include <atomic>
