@@ -223,10 +223,11 @@ int Sweep(const std::vector<std::string>& args) {
     options.done = &done;
   }
   std::unique_ptr<TrialsJournal> journal;
+  const TrialLineWriter lines(spec);
   if (!trials_out.empty() && root) {
     journal = std::make_unique<TrialsJournal>(trials_out, /*truncate=*/!resume);
     options.on_trial = [&](const TrialRecord& record, const TrialTiming&) {
-      journal->Append(TrialLineJson(spec, record).dump());
+      journal->Append(lines.Line(record).dump());
     };
   }
   options.progress = root && progress;

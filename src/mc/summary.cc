@@ -318,12 +318,19 @@ TrialRecord TrialRecordFromJson(const json& line, const std::string& source) {
   return r;
 }
 
-ordered_json TrialLineJson(const SweepSpec& spec, const TrialRecord& r) {
+TrialLineWriter::TrialLineWriter(const SweepSpec& spec) : spec_(spec), hash_(SweepHash(spec)) {}
+
+ordered_json TrialLineJson(const SweepSpec& spec, const TrialRecord& record) {
+  return TrialLineWriter(spec).Line(record);
+}
+
+ordered_json TrialLineWriter::Line(const TrialRecord& r) const {
+  const SweepSpec& spec = spec_;
   const TrialDocument doc = MakeTrialDocument(spec, r.cell, static_cast<uint64_t>(r.trial));
   ordered_json line;
   line["schema"] = kTrialSchema;
   line["sweep"] = spec.file_path.empty() ? ordered_json(nullptr) : ordered_json(spec.file_path);
-  line["sweep_hash"] = SweepHash(spec);
+  line["sweep_hash"] = hash_;
   line["cell"] = r.cell;
   line["params"] = ordered_json(CellParams(spec, r.cell));
   line["trial"] = r.trial;

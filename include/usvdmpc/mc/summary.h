@@ -52,9 +52,23 @@ nlohmann::json CellSummaryJson(const SweepSpec& spec,
 // detection rate at false-alarm rates <= 1% and <= 5% (point estimates).
 nlohmann::json RocCurves(const nlohmann::json& cells);
 
-// One trials.jsonl line (usvdmpc.trial/2): sweep file and hash, cell,
-// params, trial, seed, draws, status, metrics, solver totals and the trial's
-// scenario document, which with seed and trial is all a replay needs.
+// The trials.jsonl lines (usvdmpc.trial/2) of one sweep: sweep file and
+// hash, cell, params, trial, seed, draws, status, metrics, solver totals and
+// the trial's scenario document, which with seed and trial is all a replay
+// needs. The sweep hash is computed once, here, not for every line.
+class TrialLineWriter {
+ public:
+  // Keeps a reference to `spec`, which must outlive the writer.
+  explicit TrialLineWriter(const SweepSpec& spec);
+  nlohmann::ordered_json Line(const TrialRecord& record) const;
+  const std::string& sweep_hash() const { return hash_; }
+
+ private:
+  const SweepSpec& spec_;
+  std::string hash_;
+};
+
+// One line alone: TrialLineWriter(spec).Line(record).
 nlohmann::ordered_json TrialLineJson(const SweepSpec& spec, const TrialRecord& record);
 
 // A few lines for the terminal.
