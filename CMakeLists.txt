@@ -95,6 +95,7 @@ set(USVDMPC_CORE_SOURCES
   src/mc/accumulator.cc
   src/mc/evaluator.cc
   src/mc/progress.cc
+  src/mc/resume.cc
   src/mc/statistics.cc
   src/mc/summary.cc
   src/mc/sweep.cc

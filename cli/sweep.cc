@@ -6,6 +6,7 @@
 
 #include "common.h"
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/resume.h"
 #include "usvdmpc/mc/summary.h"
 #include "usvdmpc/mc/sweep.h"
 #include "usvdmpc/mpi/sweep_mpi.h"
@@ -81,53 +82,6 @@ Shard ParseShard(const std::string& text) {
     throw UsageError("--shard K/N needs 0 <= K < N, got " + text);
   }
   return shard;
-}
-
-// Reads the trials a previous run of this sweep finished into `done` and
-// the cells' accumulators; refuses lines of another sweep.
-long long ResumeFrom(const std::string& file,
-                     const SweepSpec& spec,
-                     const Shard& shard,
-                     TrialSet* done,
-                     std::vector<CellAccumulator>* cells) {
-  const std::string hash = SweepHash(spec);
-  const long long n_cells = CellCount(spec);
-  long long resumed = 0;
-  const long long skipped = ReadTrialLines(file, [&](const nlohmann::json& line, long long number) {
-    const std::string source = file + ":" + std::to_string(number);
-    if (line.value("schema", "") != kTrialSchema) {
-      throw InputError(source, "schema",
-                       "not a " + std::string(kTrialSchema) + " line: cannot resume from it");
-    }
-    if (line.value("sweep_hash", "") != hash) {
-      throw InputError(source, "sweep_hash",
-                       "the line belongs to another sweep (hash " + line.value("sweep_hash", "?") +
-                           ", this sweep " + hash +
-                           "): resume needs the same seed, scenario, grid and draws");
-    }
-    if (!line.contains("cell") || !line["cell"].is_number_integer() || !line.contains("trial") ||
-        !line["trial"].is_number_integer()) {
-      throw InputError(source, "cell", "a trial line needs integer cell and trial");
-    }
-    const long long cell = line["cell"].get<long long>(), trial = line["trial"].get<long long>();
-    if (cell < 0 || cell >= n_cells || trial < 0) {
-      throw InputError(source, "cell", "no such cell or trial in this sweep");
-    }
-    if (trial >= spec.trials) return;  // beyond a smaller --trials: not part of this run
-    const long long flat = cell * spec.trials + trial;
-    if (!shard.Owns(spec, flat) || done->Contains(flat)) return;
-    const TrialRecord record = TrialRecordFromJson(line, source);
-    (*cells)[static_cast<size_t>(cell)].Add(record);
-    done->Insert(flat);
-    ++resumed;
-  });
-  if (skipped > 0) {
-    std::fprintf(stderr,
-                 "usvdmpc: warning: %s: %lld complete line(s) are not JSON trial lines: skipped "
-                 "(their trials, if any, run again)\n",
-                 file.c_str(), skipped);
-  }
-  return resumed;
 }
 
 }  // namespace
@@ -219,7 +173,14 @@ int Sweep(const std::vector<std::string>& args) {
   info.shard = options.shard;
   info.ranks = session ? session->size() : 1;
   if (resume && root) {
-    info.trials_resumed = ResumeFrom(trials_out, spec, options.shard, &done, &cells);
+    const ResumeResult resumed = ResumeFromTrials(trials_out, spec, options.shard, &done, &cells);
+    if (resumed.skipped_lines > 0) {
+      std::fprintf(stderr,
+                   "usvdmpc: warning: %s: %lld complete line(s) are not JSON trial lines: "
+                   "skipped (their trials, if any, run again)\n",
+                   trials_out.c_str(), resumed.skipped_lines);
+    }
+    info.trials_resumed = resumed.resumed;
     options.done = &done;
   }
   std::unique_ptr<TrialsJournal> journal;

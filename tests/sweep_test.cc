@@ -20,6 +20,7 @@
 #include "usvdmpc/base/rng.h"
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/resume.h"
 #include "usvdmpc/mc/summary.h"
 #include "usvdmpc/mc/sweep_runner.h"
 #include "mc/trials_file.h"
@@ -630,6 +631,75 @@ TEST_F(SweepFilesTest, CliSweepWritesSummaryAndTrials) {
   std::ifstream in(lines);
   EXPECT_EQ(std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n'),
             8);
+}
+
+// Resume (mc/resume.h): the trials an earlier run wrote are taken back and
+// the rest run, and the summary is an uninterrupted run's.
+TEST_F(SweepFilesTest, ResumeTakesBackTheWrittenTrialsAndRunsTheRest) {
+  const SweepSpec spec = Parse(kSmallSweep);
+  ValidateSweep(spec);
+  const std::string lines = (dir_ / "trials.jsonl").string();
+  {
+    SweepRunOptions first;
+    first.threads = 2;
+    first.only = {0, 5, 7, 11};
+    const TrialLineWriter writer(spec);
+    EXPECT_EQ(writer.sweep_hash(), SweepHash(spec));
+    TrialsJournal journal(lines, /*truncate=*/true);
+    first.on_trial = [&](const TrialRecord& record, const TrialTiming&) {
+      const ordered_json line = writer.Line(record);
+      EXPECT_EQ(line.dump(), TrialLineJson(spec, record).dump());
+      journal.Append(line.dump());
+    };
+    RunSweep(spec, first);
+    journal.Append("damage from outside");
+    journal.Close();
+  }
+  std::vector<CellAccumulator> cells(static_cast<size_t>(CellCount(spec)));
+  TrialSet done(TotalTrials(spec));
+  const ResumeResult resumed = ResumeFromTrials(lines, spec, Shard(), &done, &cells);
+  EXPECT_EQ(resumed.resumed, 4);
+  EXPECT_EQ(resumed.skipped_lines, 1);
+  for (long long i = 0; i < TotalTrials(spec); ++i) {
+    EXPECT_EQ(done.Contains(i), i == 0 || i == 5 || i == 7 || i == 11) << i;
+  }
+  SweepRunOptions rest;
+  rest.threads = 2;
+  rest.done = &done;
+  Collected resumed_run;
+  resumed_run.result = RunSweep(spec, rest, cells);
+  EXPECT_EQ(resumed_run.result.trials_run, 8);
+  SweepRunOptions whole;
+  whole.threads = 1;
+  EXPECT_EQ(Deterministic(resumed_run.Summary(spec)).dump(),
+            Deterministic(RunCollecting(spec, whole).Summary(spec)).dump());
+
+  // A shard takes back only its own trials (flat index mod 2 = 1).
+  std::vector<CellAccumulator> shard_cells(static_cast<size_t>(CellCount(spec)));
+  TrialSet shard_done(TotalTrials(spec));
+  Shard odd;
+  odd.index = 1;
+  odd.count = 2;
+  EXPECT_EQ(ResumeFromTrials(lines, spec, odd, &shard_done, &shard_cells).resumed, 3);
+  EXPECT_FALSE(shard_done.Contains(0));
+
+  // The lines of another sweep (another seed) are refused, naming the line.
+  SweepSpec other = spec;
+  other.seed = 7;
+  std::vector<CellAccumulator> other_cells(static_cast<size_t>(CellCount(other)));
+  TrialSet other_done(TotalTrials(other));
+  try {
+    ResumeFromTrials(lines, other, Shard(), &other_done, &other_cells);
+    ADD_FAILURE() << "no InputError for another sweep's lines";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), lines + ":1");
+    EXPECT_EQ(e.json_path(), "sweep_hash");
+  }
+  // A missing file resumes nothing.
+  EXPECT_EQ(ResumeFromTrials((dir_ / "missing.jsonl").string(), spec, Shard(), &other_done,
+                             &other_cells)
+                .resumed,
+            0);
 }
 
 }  // namespace
