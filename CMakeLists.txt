@@ -94,6 +94,7 @@ set(USVDMPC_CORE_SOURCES
   src/io/scenario_io.cc
   src/mc/accumulator.cc
   src/mc/evaluator.cc
+  src/mc/meta.cc
   src/mc/progress.cc
   src/mc/resume.cc
   src/mc/statistics.cc

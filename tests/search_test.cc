@@ -10,6 +10,7 @@
 #include <string>
 
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/meta.h"
 
 namespace usvdmpc {
 namespace {
@@ -190,6 +191,20 @@ TEST(SearchTest, ChoiceOnlyBoxesAreEnumerated) {
   ASSERT_GE(r.random.best, 0);
   EXPECT_LE(r.optimizer.evaluations[static_cast<size_t>(r.optimizer.best)].value,
             r.random.evaluations[static_cast<size_t>(r.random.best)].value);
+}
+
+// The result's `meta` is the one block of every output (mc/meta.h) with
+// the NLopt version on top.
+TEST(SearchTest, ResultMetaIsTheCommonMetaWithTheNloptVersion) {
+  const SearchSpec spec = Parse(CheapSearch());
+  SearchResult none;
+  none.threads = 3;
+  const json doc = SearchResultJson(spec, none, SearchFilesFor("r.json"), WorstCaseReplay(), 2.5);
+  json expected = MetaJson(3, 2.5, spec.seed);
+  expected["nlopt_version"] = NloptVersion();
+  EXPECT_EQ(doc["meta"], expected);
+  EXPECT_TRUE(doc["meta"]["allocator"].is_string());
+  EXPECT_TRUE(doc["worst_case"].is_null());
 }
 
 }  // namespace

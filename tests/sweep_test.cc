@@ -20,6 +20,7 @@
 #include "usvdmpc/base/rng.h"
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/meta.h"
 #include "usvdmpc/mc/resume.h"
 #include "usvdmpc/mc/summary.h"
 #include "usvdmpc/mc/sweep_runner.h"
@@ -700,6 +701,24 @@ TEST_F(SweepFilesTest, ResumeTakesBackTheWrittenTrialsAndRunsTheRest) {
                              &other_cells)
                 .resumed,
             0);
+}
+
+// `meta` is written by one function (mc/meta.h): a summary and a merged
+// summary carry its build and run keys, the allocator included.
+TEST(SweepSummaryTest, MetaIsTheCommonBlockInSummaryAndMerge) {
+  const SweepSpec spec = Parse(kSmallSweep);
+  const std::vector<CellAccumulator> cells(static_cast<size_t>(CellCount(spec)));
+  SweepRunInfo info;
+  info.threads = 3;
+  info.wall_seconds = 2.0;
+  const json summary = SweepSummaryJson(spec, cells, {}, info);
+  const json run_meta = MetaJson(3, 2.0, spec.seed);
+  for (const auto& [key, value] : run_meta.items()) EXPECT_EQ(summary["meta"][key], value) << key;
+  EXPECT_TRUE(summary["meta"]["allocator"].is_string());
+  const json merged = MergeSummaries({summary}, {"a.json"});
+  const json merge_meta = MetaJson(nullptr, 2.0, spec.seed);
+  for (const auto& [key, value] : merge_meta.items()) EXPECT_EQ(merged["meta"][key], value) << key;
+  EXPECT_EQ(merged["meta"]["sweep_hash"], SweepHash(spec));
 }
 
 }  // namespace

@@ -7,10 +7,10 @@
 #include <map>
 #include <sstream>
 
-#include "usvdmpc/base/build_info.h"
 #include "usvdmpc/agent/detector.h"
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/meta.h"
 #include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {
@@ -237,27 +237,18 @@ json SweepSummaryJson(const SweepSpec& spec,
                                     c < static_cast<long long>(stopped_by_rule.size()) &&
                                         stopped_by_rule[static_cast<size_t>(c)]));
   }
-  json meta = {{"version", ProjectVersion()},
-               {"git_commit", GitCommit()},
-               {"compiler", CompilerId()},
-               {"build_type", BuildType()},
-               {"ceres_version", CeresVersion()},
-               {"eigen_version", EigenVersion()},
-               {"allocator", AllocatorName()},
-               {"threads", info.threads},
-               {"ranks", info.ranks},
+  json meta = MetaJson(info.threads, info.wall_seconds, spec.seed);
+  meta.update({{"ranks", info.ranks},
                {"trials", trials},
                {"trials_run", info.trials_run},
                {"trials_resumed", info.trials_resumed},
-               {"wall_seconds", Number(info.wall_seconds)},
                {"trials_per_second",
                 Number(info.wall_seconds > 0
                            ? static_cast<double>(info.trials_run) / info.wall_seconds
                            : std::nan(""))},
-               {"seed", spec.seed},
                {"trials_per_cell", spec.trials},
                {"sweep_hash", SweepHash(spec)},
-               {"shard", std::to_string(info.shard.index) + "/" + std::to_string(info.shard.count)}};
+               {"shard", std::to_string(info.shard.index) + "/" + std::to_string(info.shard.count)}});
   json summary = {{"schema", kSummarySchema},
                   {"complete", info.complete},
                   {"meta", meta},
@@ -507,25 +498,18 @@ json MergeSummaries(const std::vector<json>& summaries, const std::vector<std::s
     if (!seen[k]) continue;
     shard_text += (shard_text.empty() ? "" : ",") + std::to_string(k);
   }
-  json meta = {{"version", ProjectVersion()},
-               {"git_commit", GitCommit()},
-               {"compiler", CompilerId()},
-               {"build_type", BuildType()},
-               {"ceres_version", CeresVersion()},
-               {"eigen_version", EigenVersion()},
-               {"threads", nullptr},
-               {"trials", trials},
+  // The longest shard's wall time (shards run side by side) and their
+  // summed rates; no thread count of its own.
+  json meta = MetaJson(nullptr, wall, first["meta"].value("seed", json(nullptr)));
+  meta.update({{"trials", trials},
                {"trials_run", trials_run},
                {"trials_resumed", trials_resumed},
-               // The longest shard (shards run side by side) and their summed rates.
-               {"wall_seconds", wall},
                {"trials_per_second", throughput},
-               {"seed", first["meta"].value("seed", json(nullptr))},
                {"trials_per_cell", first["meta"]["trials_per_cell"]},
                {"sweep_hash", hash},
                {"shard", shards == 1 ? std::string("0/1")
                                      : shard_text + "/" + std::to_string(shards)},
-               {"merged_from", merged_from}};
+               {"merged_from", merged_from}});
   json summary = {{"schema", kSummarySchema},
                   {"complete", complete},
                   {"meta", meta},

@@ -19,7 +19,7 @@
 
 #include "usvdmpc/mc/accumulator.h"
 #include "usvdmpc/mc/evaluator.h"
-#include "usvdmpc/base/build_info.h"
+#include "usvdmpc/mc/meta.h"
 #include "usvdmpc/base/rng.h"
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/io/scenario_io.h"
@@ -1084,20 +1084,10 @@ json SearchResultJson(const SearchSpec& spec,
         {"trial_file", base_name(files.trial)},
         {"metrics", TrialMetricsJson(replay.record.metrics)}};
   }
-  int major = 0, minor = 0, bugfix = 0;
-  nlopt_version(&major, &minor, &bugfix);
+  json meta = MetaJson(result.threads, wall_seconds, spec.seed);
+  meta["nlopt_version"] = NloptVersion();
   return {{"schema", kSearchSchema},
-          {"meta",
-           {{"version", ProjectVersion()},
-            {"git_commit", GitCommit()},
-            {"compiler", CompilerId()},
-            {"build_type", BuildType()},
-            {"ceres_version", CeresVersion()},
-            {"eigen_version", EigenVersion()},
-            {"nlopt_version", NloptVersion()},
-            {"threads", result.threads},
-            {"wall_seconds", Number(wall_seconds)},
-            {"seed", spec.seed}}},
+          {"meta", meta},
           {"search", spec.as_given},
           {"overrides",
            {{"set", spec.sets}, {"seed", spec.seed_overridden ? json(spec.seed) : json(nullptr)}}},
