@@ -20,6 +20,7 @@
 #include "usvdmpc/base/rng.h"
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/evaluator.h"
 #include "usvdmpc/mc/meta.h"
 #include "usvdmpc/mc/resume.h"
 #include "usvdmpc/mc/summary.h"
@@ -719,6 +720,53 @@ TEST(SweepSummaryTest, MetaIsTheCommonBlockInSummaryAndMerge) {
   const json merge_meta = MetaJson(nullptr, 2.0, spec.seed);
   for (const auto& [key, value] : merge_meta.items()) EXPECT_EQ(merged["meta"][key], value) << key;
   EXPECT_EQ(merged["meta"]["sweep_hash"], SweepHash(spec));
+}
+
+// The one evaluator (mc/evaluator.h): a record is its trial's own RunTrial,
+// whichever of the evaluator's workspaces runs it and whatever ran there
+// before; an invalid scenario and an exception are records, not throws.
+TEST(TrialEvaluatorTest, ARecordIsTheTrialsOwnWhateverRanBefore) {
+  const SweepSpec spec = Parse(kSmallSweep);
+  TrialEvaluator evaluator;
+  TrialResult result;
+  const TrialRecord first = evaluator.EvaluateSweepTrial(spec, 2, 1, &result);
+  ASSERT_EQ(first.status, TrialStatus::kCompleted) << first.error;
+  EXPECT_EQ(first.cell, 2);
+  EXPECT_EQ(first.trial, 1);
+
+  const Scenario scenario =
+      ScenarioFromJson(MakeTrialDocument(spec, 2, 1).scenario, spec.source);
+  TrialOptions options;
+  options.seed = spec.seed;
+  options.trial_index = 1;
+  options.record_trace = false;
+  TrialWorkspace fresh;
+  const TrialResult direct = RunTrial(scenario, options, &fresh);
+  const json expected = TrialMetricsJson(direct.metrics);
+  EXPECT_EQ(TrialMetricsJson(first.metrics), expected);
+  EXPECT_EQ(first.upper.solves, TotalsOf(direct.upper).solves);
+  EXPECT_EQ(first.lower.iterations, TotalsOf(direct.lower).iterations);
+  EXPECT_EQ(result.formation_error, direct.formation_error);
+
+  // Another cell's trial warms the pooled workspace; the point again, and
+  // the same point from its scenario, give the same record.
+  EXPECT_EQ(evaluator.EvaluateSweepTrial(spec, 1, 0).status, TrialStatus::kCompleted);
+  EXPECT_EQ(TrialMetricsJson(evaluator.EvaluateSweepTrial(spec, 2, 1).metrics), expected);
+  const TrialRecord from_scenario = evaluator.Evaluate(TrialPoint{2, 1, spec.seed}, scenario);
+  EXPECT_EQ(TrialMetricsJson(from_scenario.metrics), expected);
+  // Another seed is another trial.
+  EXPECT_NE(TrialMetricsJson(evaluator.Evaluate(TrialPoint{2, 1, spec.seed + 1}, scenario).metrics),
+            expected);
+
+  const TrialRecord invalid = evaluator.Evaluate(
+      TrialPoint{0, 0, 1}, [] { return ScenarioFromJson(json{{"steps", -1}}, "x.json"); });
+  EXPECT_EQ(invalid.status, TrialStatus::kInvalid);
+  EXPECT_TRUE(HasSubstr(invalid.error, "steps: "));
+  const TrialRecord failed = evaluator.Evaluate(
+      TrialPoint{0, 3, 1}, []() -> Scenario { throw std::runtime_error("boom"); });
+  EXPECT_EQ(failed.status, TrialStatus::kFailed);
+  EXPECT_EQ(failed.error, "boom");
+  EXPECT_EQ(failed.trial, 3);
 }
 
 }  // namespace
