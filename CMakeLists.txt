@@ -127,7 +127,8 @@ target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
 # Optional parts beside the core, each its own target: the worst-case search
 # (NLopt) and sweeps over MPI ranks (without MPI it reports that it is not
 # built with MPI).
-add_library(usvdmpc_search src/search/search.cc)
+add_library(usvdmpc_search src/search/search_output.cc src/search/search_run.cc
+  src/search/search_spec.cc)
 add_library(usvdmpc::search ALIAS usvdmpc_search)
 target_include_directories(usvdmpc_search PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(usvdmpc_search PUBLIC usvdmpc PRIVATE ${USVDMPC_NLOPT_TARGET} OpenMP::OpenMP_CXX)
