@@ -93,7 +93,10 @@ set(USVDMPC_CORE_SOURCES
   src/io/run_output.cc
   src/io/scenario_io.cc
   src/mc/accumulator.cc
+  src/mc/evaluator.cc
+  src/mc/meta.cc
   src/mc/progress.cc
+  src/mc/resume.cc
   src/mc/statistics.cc
   src/mc/summary.cc
   src/mc/sweep.cc
@@ -124,7 +127,8 @@ target_compile_options(usvdmpc PRIVATE ${USVDMPC_WARNINGS})
 # Optional parts beside the core, each its own target: the worst-case search
 # (NLopt) and sweeps over MPI ranks (without MPI it reports that it is not
 # built with MPI).
-add_library(usvdmpc_search src/search/search.cc)
+add_library(usvdmpc_search src/search/search_output.cc src/search/search_run.cc
+  src/search/search_spec.cc)
 add_library(usvdmpc::search ALIAS usvdmpc_search)
 target_include_directories(usvdmpc_search PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(usvdmpc_search PUBLIC usvdmpc PRIVATE ${USVDMPC_NLOPT_TARGET} OpenMP::OpenMP_CXX)
@@ -133,7 +137,7 @@ target_compile_options(usvdmpc_search PRIVATE ${USVDMPC_WARNINGS})
 add_library(usvdmpc_mpi src/mpi/sweep_mpi.cc)
 add_library(usvdmpc::mpi ALIAS usvdmpc_mpi)
 target_include_directories(usvdmpc_mpi PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(usvdmpc_mpi PUBLIC usvdmpc)
+target_link_libraries(usvdmpc_mpi PUBLIC usvdmpc PRIVATE OpenMP::OpenMP_CXX)
 target_compile_options(usvdmpc_mpi PRIVATE ${USVDMPC_WARNINGS})
 if(MPI_CXX_FOUND)
   target_compile_definitions(usvdmpc_mpi PRIVATE USVDMPC_HAVE_MPI=1)

@@ -20,6 +20,9 @@
 #include "usvdmpc/base/rng.h"
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/mc/evaluator.h"
+#include "usvdmpc/mc/meta.h"
+#include "usvdmpc/mc/resume.h"
 #include "usvdmpc/mc/summary.h"
 #include "usvdmpc/mc/sweep_runner.h"
 #include "mc/trials_file.h"
@@ -630,6 +633,140 @@ TEST_F(SweepFilesTest, CliSweepWritesSummaryAndTrials) {
   std::ifstream in(lines);
   EXPECT_EQ(std::count(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>(), '\n'),
             8);
+}
+
+// Resume (mc/resume.h): the trials an earlier run wrote are taken back and
+// the rest run, and the summary is an uninterrupted run's.
+TEST_F(SweepFilesTest, ResumeTakesBackTheWrittenTrialsAndRunsTheRest) {
+  const SweepSpec spec = Parse(kSmallSweep);
+  ValidateSweep(spec);
+  const std::string lines = (dir_ / "trials.jsonl").string();
+  {
+    SweepRunOptions first;
+    first.threads = 2;
+    first.only = {0, 5, 7, 11};
+    const TrialLineWriter writer(spec);
+    EXPECT_EQ(writer.sweep_hash(), SweepHash(spec));
+    TrialsJournal journal(lines, /*truncate=*/true);
+    first.on_trial = [&](const TrialRecord& record, const TrialTiming&) {
+      const ordered_json line = writer.Line(record);
+      EXPECT_EQ(line.dump(), TrialLineJson(spec, record).dump());
+      journal.Append(line.dump());
+    };
+    RunSweep(spec, first);
+    journal.Append("damage from outside");
+    journal.Close();
+  }
+  std::vector<CellAccumulator> cells(static_cast<size_t>(CellCount(spec)));
+  TrialSet done(TotalTrials(spec));
+  const ResumeResult resumed = ResumeFromTrials(lines, spec, Shard(), &done, &cells);
+  EXPECT_EQ(resumed.resumed, 4);
+  EXPECT_EQ(resumed.skipped_lines, 1);
+  for (long long i = 0; i < TotalTrials(spec); ++i) {
+    EXPECT_EQ(done.Contains(i), i == 0 || i == 5 || i == 7 || i == 11) << i;
+  }
+  SweepRunOptions rest;
+  rest.threads = 2;
+  rest.done = &done;
+  Collected resumed_run;
+  resumed_run.result = RunSweep(spec, rest, cells);
+  EXPECT_EQ(resumed_run.result.trials_run, 8);
+  SweepRunOptions whole;
+  whole.threads = 1;
+  EXPECT_EQ(Deterministic(resumed_run.Summary(spec)).dump(),
+            Deterministic(RunCollecting(spec, whole).Summary(spec)).dump());
+
+  // A shard takes back only its own trials (flat index mod 2 = 1).
+  std::vector<CellAccumulator> shard_cells(static_cast<size_t>(CellCount(spec)));
+  TrialSet shard_done(TotalTrials(spec));
+  Shard odd;
+  odd.index = 1;
+  odd.count = 2;
+  EXPECT_EQ(ResumeFromTrials(lines, spec, odd, &shard_done, &shard_cells).resumed, 3);
+  EXPECT_FALSE(shard_done.Contains(0));
+
+  // The lines of another sweep (another seed) are refused, naming the line.
+  SweepSpec other = spec;
+  other.seed = 7;
+  std::vector<CellAccumulator> other_cells(static_cast<size_t>(CellCount(other)));
+  TrialSet other_done(TotalTrials(other));
+  try {
+    ResumeFromTrials(lines, other, Shard(), &other_done, &other_cells);
+    ADD_FAILURE() << "no InputError for another sweep's lines";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.file(), lines + ":1");
+    EXPECT_EQ(e.json_path(), "sweep_hash");
+  }
+  // A missing file resumes nothing.
+  EXPECT_EQ(ResumeFromTrials((dir_ / "missing.jsonl").string(), spec, Shard(), &other_done,
+                             &other_cells)
+                .resumed,
+            0);
+}
+
+// `meta` is written by one function (mc/meta.h): a summary and a merged
+// summary carry its build and run keys, the allocator included.
+TEST(SweepSummaryTest, MetaIsTheCommonBlockInSummaryAndMerge) {
+  const SweepSpec spec = Parse(kSmallSweep);
+  const std::vector<CellAccumulator> cells(static_cast<size_t>(CellCount(spec)));
+  SweepRunInfo info;
+  info.threads = 3;
+  info.wall_seconds = 2.0;
+  const json summary = SweepSummaryJson(spec, cells, {}, info);
+  const json run_meta = MetaJson(3, 2.0, spec.seed);
+  for (const auto& [key, value] : run_meta.items()) EXPECT_EQ(summary["meta"][key], value) << key;
+  EXPECT_TRUE(summary["meta"]["allocator"].is_string());
+  const json merged = MergeSummaries({summary}, {"a.json"});
+  const json merge_meta = MetaJson(nullptr, 2.0, spec.seed);
+  for (const auto& [key, value] : merge_meta.items()) EXPECT_EQ(merged["meta"][key], value) << key;
+  EXPECT_EQ(merged["meta"]["sweep_hash"], SweepHash(spec));
+}
+
+// The one evaluator (mc/evaluator.h): a record is its trial's own RunTrial,
+// whichever of the evaluator's workspaces runs it and whatever ran there
+// before; an invalid scenario and an exception are records, not throws.
+TEST(TrialEvaluatorTest, ARecordIsTheTrialsOwnWhateverRanBefore) {
+  const SweepSpec spec = Parse(kSmallSweep);
+  TrialEvaluator evaluator;
+  TrialResult result;
+  const TrialRecord first = evaluator.EvaluateSweepTrial(spec, 2, 1, &result);
+  ASSERT_EQ(first.status, TrialStatus::kCompleted) << first.error;
+  EXPECT_EQ(first.cell, 2);
+  EXPECT_EQ(first.trial, 1);
+
+  const Scenario scenario =
+      ScenarioFromJson(MakeTrialDocument(spec, 2, 1).scenario, spec.source);
+  TrialOptions options;
+  options.seed = spec.seed;
+  options.trial_index = 1;
+  options.record_trace = false;
+  TrialWorkspace fresh;
+  const TrialResult direct = RunTrial(scenario, options, &fresh);
+  const json expected = TrialMetricsJson(direct.metrics);
+  EXPECT_EQ(TrialMetricsJson(first.metrics), expected);
+  EXPECT_EQ(first.upper.solves, TotalsOf(direct.upper).solves);
+  EXPECT_EQ(first.lower.iterations, TotalsOf(direct.lower).iterations);
+  EXPECT_EQ(result.formation_error, direct.formation_error);
+
+  // Another cell's trial warms the pooled workspace; the point again, and
+  // the same point from its scenario, give the same record.
+  EXPECT_EQ(evaluator.EvaluateSweepTrial(spec, 1, 0).status, TrialStatus::kCompleted);
+  EXPECT_EQ(TrialMetricsJson(evaluator.EvaluateSweepTrial(spec, 2, 1).metrics), expected);
+  const TrialRecord from_scenario = evaluator.Evaluate(TrialPoint{2, 1, spec.seed}, scenario);
+  EXPECT_EQ(TrialMetricsJson(from_scenario.metrics), expected);
+  // Another seed is another trial.
+  EXPECT_NE(TrialMetricsJson(evaluator.Evaluate(TrialPoint{2, 1, spec.seed + 1}, scenario).metrics),
+            expected);
+
+  const TrialRecord invalid = evaluator.Evaluate(
+      TrialPoint{0, 0, 1}, [] { return ScenarioFromJson(json{{"steps", -1}}, "x.json"); });
+  EXPECT_EQ(invalid.status, TrialStatus::kInvalid);
+  EXPECT_TRUE(HasSubstr(invalid.error, "steps: "));
+  const TrialRecord failed = evaluator.Evaluate(
+      TrialPoint{0, 3, 1}, []() -> Scenario { throw std::runtime_error("boom"); });
+  EXPECT_EQ(failed.status, TrialStatus::kFailed);
+  EXPECT_EQ(failed.error, "boom");
+  EXPECT_EQ(failed.trial, 3);
 }
 
 }  // namespace
