@@ -29,9 +29,9 @@ TEST(MessageLostTest, ProbabilitiesZeroAndOneAndTheRateBetween) {
   int lost = 0;
   const int n = 20000;
   for (int t = 0; t < n; ++t) {
-    EXPECT_TRUE(MessageLost(network, 2, 4, t, 9, 1));
-    EXPECT_FALSE(MessageLost(network, 1, 3, t, 9, 1));
-    lost += MessageLost(network, 1, 2, t, 9, 1) ? 1 : 0;
+    EXPECT_TRUE(MessageLost(network, 1, 3, t, 9, 1));
+    EXPECT_FALSE(MessageLost(network, 0, 2, t, 9, 1));
+    lost += MessageLost(network, 0, 1, t, 9, 1) ? 1 : 0;
   }
   // 20,000 draws at 0.25: the binomial std is 0.003.
   EXPECT_NEAR(static_cast<double>(lost) / n, 0.25, 0.012);
@@ -42,9 +42,9 @@ TEST(MessageLostTest, EachMessageDependsOnItsSeedTrialLinkAndStepAlone) {
   network.loss = 0.5;
   int differ_trial = 0, differ_link = 0;
   for (int t = 0; t < 200; ++t) {
-    EXPECT_EQ(MessageLost(network, 1, 2, t, 4, 7), MessageLost(network, 1, 2, t, 4, 7));
-    differ_trial += MessageLost(network, 1, 2, t, 4, 7) != MessageLost(network, 1, 2, t, 4, 8);
-    differ_link += MessageLost(network, 1, 2, t, 4, 7) != MessageLost(network, 2, 1, t, 4, 7);
+    EXPECT_EQ(MessageLost(network, 0, 1, t, 4, 7), MessageLost(network, 0, 1, t, 4, 7));
+    differ_trial += MessageLost(network, 0, 1, t, 4, 7) != MessageLost(network, 0, 1, t, 4, 8);
+    differ_link += MessageLost(network, 0, 1, t, 4, 7) != MessageLost(network, 1, 0, t, 4, 7);
   }
   // Independent fair coins disagree about half the time.
   EXPECT_GT(differ_trial, 60);
@@ -84,9 +84,9 @@ TEST(MessageLossTrialTest, ALostMessageIsNeverVerifiedEvenWhenCorrupted) {
   for (int t = 0; t < 30; ++t) {
     // Vessel 4 (index 3) listens to 2 and keeps 5 as its backup: only 5's
     // messages arrive and are verified.
-    EXPECT_EQ(verified[3][t], (std::vector<int>{5})) << t;
+    EXPECT_EQ(verified[3][t], (std::vector<int>{4})) << t;
     // Vessel 5 still verifies 2 and 3 every step.
-    EXPECT_EQ(verified[4][t], (std::vector<int>{2, 3})) << t;
+    EXPECT_EQ(verified[4][t], (std::vector<int>{1, 2})) << t;
   }
   for (const Event& e : r.events) EXPECT_NE(e.type, EventType::kLinkDeclaredFailed);
   ASSERT_EQ(r.metrics.faults.size(), 1u);
@@ -103,14 +103,14 @@ TEST(MessageLossTrialTest, ALossIsAMissingMessageToTheDropTimeout) {
   for (const Event& e : r.events) {
     if (e.type == EventType::kLinkDeclaredFailed) {
       EXPECT_EQ(e.step, 0);
-      EXPECT_EQ(e.sender, 2);
-      EXPECT_EQ(e.receiver, 4);
+      EXPECT_EQ(e.sender, 1);  // 0-based: the link 2 -> 4
+      EXPECT_EQ(e.receiver, 3);
       EXPECT_TRUE(std::isnan(e.residual));
       declared = true;
     }
     if (e.type == EventType::kBackupActivated) {
-      EXPECT_EQ(e.sender, 5);
-      EXPECT_EQ(e.receiver, 4);
+      EXPECT_EQ(e.sender, 4);  // 5 -> 4
+      EXPECT_EQ(e.receiver, 3);
       switched = true;
     }
   }

@@ -35,7 +35,7 @@ TEST(MetricsTest, ConvergenceDetectionRecoveryAndFalseAlarms) {
   const Scenario s = TwentyStepsWithOneFault();
   const std::vector<double> e = Series({11, 12});  // onset 11, back at 13
   // 2->4 at 11 (in A), 1->2 at 3 (no fault's link).
-  const TrialMetrics m = ComputeTrialMetrics(s, e, {{11, 2, 4}, {3, 1, 2}}, false);
+  const TrialMetrics m = ComputeTrialMetrics(s, e, {Declared(11, 2, 4), Declared(3, 1, 2)}, false);
   ASSERT_TRUE(m.converged_step.has_value());
   EXPECT_EQ(*m.converged_step, 2);
   EXPECT_DOUBLE_EQ(*m.peak_formation_error, 0.5);
@@ -76,7 +76,7 @@ TEST(MetricsTest, OnsetAfterTheStartThatNeverRecoversFails) {
 
 TEST(MetricsTest, NoOnsetMeansRecoveryZero) {
   const Scenario s = TwentyStepsWithOneFault();
-  const TrialMetrics m = ComputeTrialMetrics(s, Series({}), {{10, 2, 4}}, false);
+  const TrialMetrics m = ComputeTrialMetrics(s, Series({}), {Declared(10, 2, 4)}, false);
   EXPECT_FALSE(m.faults[0].onset.has_value());
   EXPECT_EQ(m.faults[0].recovery_steps, 0);
   EXPECT_EQ(m.faults[0].out_of_band_steps, 0);
@@ -126,22 +126,24 @@ TEST(MetricsTest, AnOpenExcursionAtTheLastStepIsUnrecovered) {
 TEST(MetricsTest, LateDetectionIsReportedApartAndIsNotAFalseAlarm) {
   const Scenario s = TwentyStepsWithOneFault();
   // A = [10, 12): a declaration at 12 (the step the fault ends) is late.
-  const TrialMetrics m = ComputeTrialMetrics(s, Series({}), {{12, 2, 4}}, false);
+  const TrialMetrics m = ComputeTrialMetrics(s, Series({}), {Declared(12, 2, 4)}, false);
   EXPECT_FALSE(m.faults[0].detected);
   EXPECT_FALSE(m.faults[0].detection_delay.has_value());
   EXPECT_TRUE(m.faults[0].detected_late);
   EXPECT_EQ(m.faults[0].late_after_end, 0);
   EXPECT_EQ(m.false_alarms, 0);
   // The last step of W (15) is still late; 16 is outside W.
-  EXPECT_TRUE(ComputeTrialMetrics(s, Series({}), {{15, 2, 4}}, false).faults[0].detected_late);
-  const TrialMetrics after = ComputeTrialMetrics(s, Series({}), {{16, 2, 4}}, false);
+  EXPECT_TRUE(
+      ComputeTrialMetrics(s, Series({}), {Declared(15, 2, 4)}, false).faults[0].detected_late);
+  const TrialMetrics after = ComputeTrialMetrics(s, Series({}), {Declared(16, 2, 4)}, false);
   EXPECT_FALSE(after.faults[0].detected_late);
   EXPECT_EQ(after.false_alarms, 1);
 }
 
 TEST(MetricsTest, DetectionWhileActiveWinsOverALateOne) {
   const Scenario s = TwentyStepsWithOneFault();
-  const TrialMetrics m = ComputeTrialMetrics(s, Series({}), {{13, 2, 4}, {11, 2, 4}}, false);
+  const TrialMetrics m =
+      ComputeTrialMetrics(s, Series({}), {Declared(13, 2, 4), Declared(11, 2, 4)}, false);
   EXPECT_TRUE(m.faults[0].detected);
   EXPECT_EQ(m.faults[0].detection_delay, 1);
   EXPECT_FALSE(m.faults[0].detected_late);
@@ -151,7 +153,8 @@ TEST(MetricsTest, DetectionWhileActiveWinsOverALateOne) {
 TEST(MetricsTest, DeclarationsBeforeTheStartAfterWOrOnAnotherLinkAreFalseAlarms) {
   const Scenario s = TwentyStepsWithOneFault();
   const TrialMetrics m = ComputeTrialMetrics(
-      s, Series({}), {{9, 2, 4}, {17, 2, 4}, {11, 3, 5}, {0, 1, 2}}, false);
+      s, Series({}), {Declared(9, 2, 4), Declared(17, 2, 4), Declared(11, 3, 5), Declared(0, 1, 2)},
+      false);
   EXPECT_FALSE(m.faults[0].detected);
   EXPECT_FALSE(m.faults[0].detected_late);
   EXPECT_EQ(m.false_alarms, 4);
@@ -161,7 +164,8 @@ TEST(MetricsTest, ACompromisedVesselCorruptsEveryLinkOutOfIt) {
   Scenario s = TwentyStepsWithOneFault();
   s.faults[0].type = FaultType::kCompromised;
   s.faults[0].agent = 3;  // 3->5, 3->6 (paper topology)
-  const TrialMetrics m = ComputeTrialMetrics(s, Series({}), {{10, 3, 6}, {11, 3, 5}}, false);
+  const TrialMetrics m =
+      ComputeTrialMetrics(s, Series({}), {Declared(10, 3, 6), Declared(11, 3, 5)}, false);
   EXPECT_TRUE(m.faults[0].detected);
   EXPECT_EQ(m.false_alarms, 0);
 }
@@ -170,7 +174,7 @@ TEST(MetricsTest, WindowsAreCutAtTheLastStepRun) {
   Scenario s = TwentyStepsWithOneFault();
   s.faults[0].start = 17;
   s.faults[0].end = 30;  // beyond the 20 steps: W = [17, 20)
-  const TrialMetrics m = ComputeTrialMetrics(s, Series({17, 18}), {{19, 2, 4}}, false);
+  const TrialMetrics m = ComputeTrialMetrics(s, Series({17, 18}), {Declared(19, 2, 4)}, false);
   EXPECT_TRUE(m.faults[0].detected);
   EXPECT_EQ(m.faults[0].onset, 17);
   EXPECT_EQ(m.faults[0].out_of_band_steps, 2);
@@ -193,7 +197,8 @@ TEST(MetricsTest, LargestAcceptedWindowsDoNotOverflow) {
   s.success.recover_within = kIntMax;
   s.success.hold = kIntMax;
   s.success.settle_within = kIntMax;
-  const TrialMetrics m = ComputeTrialMetrics(s, Series({12}), {{11, 2, 4}, {19, 2, 4}}, false);
+  const TrialMetrics m =
+      ComputeTrialMetrics(s, Series({12}), {Declared(11, 2, 4), Declared(19, 2, 4)}, false);
   EXPECT_TRUE(m.faults[0].detected);
   EXPECT_EQ(m.faults[0].detection_delay, 1);
   EXPECT_EQ(m.faults[0].onset, 12);

@@ -63,6 +63,14 @@ void ExpectSameTrial(const TrialResult& a, const TrialResult& b) {
 // ---------------------------------------------------------------------------
 // The draws.
 
+TEST(LinkKeyTest, AnIndexLinkKeysTheStreamsByItsOneBasedIds) {
+  // The network counts vessels from 0; SPEC's streams key a link by its ids
+  // from 1: the index link 1 -> 3 is the link 2 -> 4, 2 << 16 | 4.
+  EXPECT_EQ(LinkKey(1, 3), (uint64_t{2} << 16) | 4u);
+  EXPECT_EQ(LinkKey(0, 1), (uint64_t{1} << 16) | 2u);
+  EXPECT_NE(LinkKey(0, 1), LinkKey(1, 0));
+}
+
 TEST(LatencyDrawTest, FixedIsExactAndUniformCoversItsRangeEvenly) {
   for (int t = 0; t < 100; ++t) EXPECT_EQ(LatencyDraw({3, 3}, 1, 2, LinkKey(1, 2), t), 3);
   std::map<int, int> seen;
@@ -163,10 +171,10 @@ Message Sent(int t) {
 TEST(NetworkChannelTest, AFixedLatencyDelaysEveryMessageByItsSteps) {
   const Scenario s = Paper({{"network", {{"latency", {{"fixed", 2}}}}}});
   Network network(s, 1, 0);
-  EXPECT_EQ(network.FirstDue(2, 4), 2);
+  EXPECT_EQ(network.FirstDue(1, 3), 2);  // 0-based: the link 2 -> 4
   for (int t = 0; t < 10; ++t) {
-    network.Send(2, 4, t, Sent(t));
-    const std::vector<Message>& arrived = network.Arrive(2, 4, t);
+    network.Send(1, 3, t, Sent(t));
+    const std::vector<Message>& arrived = network.Arrive(1, 3, t);
     if (t < 2) {
       EXPECT_TRUE(arrived.empty()) << t;
     } else {
@@ -185,8 +193,8 @@ TEST(NetworkChannelTest, RandomLatencyDeliversWhatArrivesInSendOrder) {
   std::vector<int> received;
   int together = 0;
   for (int t = 0; t < 400; ++t) {
-    network.Send(1, 2, t, Sent(t));
-    const std::vector<Message>& arrived = network.Arrive(1, 2, t);
+    network.Send(0, 1, t, Sent(t));
+    const std::vector<Message>& arrived = network.Arrive(0, 1, t);
     for (size_t k = 1; k < arrived.size(); ++k) {
       EXPECT_LT(arrived[k - 1].sent_step, arrived[k].sent_step) << t;
     }
@@ -310,11 +318,12 @@ TEST(NetworkConditionsTrialTest, APerLinkLatencyDelaysThatLinkAlone) {
   for (size_t t = 0; t < v4.residuals.size(); ++t) {
     std::map<int, int> sent;
     for (const ResidualRecord& rr : v4.residuals[t]) sent[rr.sender] = rr.sent_step;
-    EXPECT_EQ(sent.at(5), static_cast<int>(t)) << t;
+    // Senders are 0-based: 4 is vessel 5, 1 is vessel 2.
+    EXPECT_EQ(sent.at(4), static_cast<int>(t)) << t;
     if (t < 3) {
-      EXPECT_EQ(sent.count(2), 0u) << t;
+      EXPECT_EQ(sent.count(1), 0u) << t;
     } else {
-      EXPECT_EQ(sent.at(2), static_cast<int>(t) - 3) << t;
+      EXPECT_EQ(sent.at(1), static_cast<int>(t) - 3) << t;
     }
   }
   ASSERT_TRUE(r.metrics.network.has_value());
@@ -335,8 +344,8 @@ TEST(NetworkConditionsTrialTest, ALateFaultyMessageIsCaughtWhenItArrives) {
     if (e.type != EventType::kLinkDeclaredFailed) continue;
     ++declared;
     EXPECT_EQ(e.step, 20);
-    EXPECT_EQ(e.sender, 2);
-    EXPECT_EQ(e.receiver, 4);
+    EXPECT_EQ(e.sender, 1);  // 0-based: the link 2 -> 4
+    EXPECT_EQ(e.receiver, 3);
     EXPECT_NEAR(e.residual, 1.0, 1e-6);
   }
   EXPECT_EQ(declared, 1);
@@ -447,7 +456,8 @@ TEST(NetworkConditionsTrialTest, BurstLossOnALinkLosesWhatItsChainSays) {
                                           {"burst", {{"p", 0.2}, {"r", 0.3}}}}}}}}});
   const uint64_t seed = 9, trial = 2;
   const TrialResult r = RunTrialOf(s, seed, trial);
-  BurstChain chain(s.network.BurstOn(2, 4), seed, trial, LinkKey(2, 4));
+  // The scenario's link 2 -> 4 (1-based) is the network's 1 -> 3.
+  BurstChain chain(s.network.BurstOn(2, 4), seed, trial, LinkKey(1, 3));
   std::vector<int> expected;
   for (int t = 0; t < 50; ++t) {
     if (!chain.Lost(t)) expected.push_back(t);
@@ -455,7 +465,7 @@ TEST(NetworkConditionsTrialTest, BurstLossOnALinkLosesWhatItsChainSays) {
   std::vector<int> heard;
   for (size_t t = 0; t < r.vessels[3].residuals.size(); ++t) {
     for (const ResidualRecord& rr : r.vessels[3].residuals[t]) {
-      if (rr.sender == 2) heard.push_back(rr.sent_step);
+      if (rr.sender == 1) heard.push_back(rr.sent_step);
     }
   }
   EXPECT_EQ(heard, expected);

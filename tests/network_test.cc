@@ -53,27 +53,27 @@ void ExpectShifted(const Message& got, const Message& genuine, const Eigen::Vect
 TEST(NetworkTest, BiasShiftsEveryPositionOnlyInsideTheWindowAndOnlyOnItsLink) {
   const Scenario s = WithFault(FaultType::kBias, 1.0, kPi / 2);
   std::vector<std::optional<Message>> store(1);
-  ExpectShifted(*Deliver(s, 2, 4, 10, &store), SampleMessage(10), {0.0, 1.0});
-  ExpectShifted(*Deliver(s, 2, 4, 14, &store), SampleMessage(14), {0.0, 1.0});
-  ExpectShifted(*Deliver(s, 2, 4, 9, &store), SampleMessage(9), {0.0, 0.0});
-  ExpectShifted(*Deliver(s, 2, 4, 15, &store), SampleMessage(15), {0.0, 0.0});
-  ExpectShifted(*Deliver(s, 2, 5, 12, &store), SampleMessage(12), {0.0, 0.0});
+  ExpectShifted(*Deliver(s, 1, 3, 10, &store), SampleMessage(10), {0.0, 1.0});
+  ExpectShifted(*Deliver(s, 1, 3, 14, &store), SampleMessage(14), {0.0, 1.0});
+  ExpectShifted(*Deliver(s, 1, 3, 9, &store), SampleMessage(9), {0.0, 0.0});
+  ExpectShifted(*Deliver(s, 1, 3, 15, &store), SampleMessage(15), {0.0, 0.0});
+  ExpectShifted(*Deliver(s, 1, 4, 12, &store), SampleMessage(12), {0.0, 0.0});
 }
 
 TEST(NetworkTest, RampGrowsByItsMagnitudeEachStep) {
   const Scenario s = WithFault(FaultType::kRamp, 0.2, 0.0);
   std::vector<std::optional<Message>> store(1);
-  ExpectShifted(*Deliver(s, 2, 4, 10, &store), SampleMessage(10), {0.2, 0.0});
-  ExpectShifted(*Deliver(s, 2, 4, 12, &store), SampleMessage(12), {0.6, 0.0});
+  ExpectShifted(*Deliver(s, 1, 3, 10, &store), SampleMessage(10), {0.2, 0.0});
+  ExpectShifted(*Deliver(s, 1, 3, 12, &store), SampleMessage(12), {0.6, 0.0});
 }
 
 TEST(NetworkTest, NoiseIsGaussianWithTheGivenStdAndReproducible) {
   const Scenario s = WithFault(FaultType::kNoise, 0.3);
   std::vector<std::optional<Message>> store(1);
-  const Message a = *Deliver(s, 2, 4, 11, &store);
-  const Message b = *Deliver(s, 2, 4, 11, &store);
+  const Message a = *Deliver(s, 1, 3, 11, &store);
+  const Message b = *Deliver(s, 1, 3, 11, &store);
   EXPECT_EQ(a.pose, b.pose);  // same (seed, trial, fault, step): same noise
-  const Message c = *Deliver(s, 2, 4, 12, &store);
+  const Message c = *Deliver(s, 1, 3, 12, &store);
   EXPECT_NE(a.pose, c.pose);
   // Pool the offsets of many steps and trials: std within a few percent.
   double sum = 0.0, sum_sq = 0.0;
@@ -82,7 +82,7 @@ TEST(NetworkTest, NoiseIsGaussianWithTheGivenStdAndReproducible) {
   wide.faults[0].end = 100000;
   for (int t = 10; t < 4010; ++t) {
     const Message genuine = SampleMessage(t);
-    const Message m = *DeliverMessage(wide, 2, 4, t, genuine, 1, 2, &store);
+    const Message m = *DeliverMessage(wide, 1, 3, t, genuine, 1, 2, &store);
     for (size_t k = 0; k < m.assumed.size(); ++k) {
       for (int a2 = 0; a2 < 2; ++a2) {
         const double e = m.assumed[k][a2] - genuine.assumed[k][a2];
@@ -102,35 +102,35 @@ TEST(NetworkTest, ReplayDeliversTheStartMessageAgainAsIfNew) {
   std::vector<std::optional<Message>> store(1);
   Message at_start = SampleMessage(10);
   at_start.pose.x() = 99.0;
-  const Message first = *DeliverMessage(s, 2, 4, 10, at_start, 0, 0, &store);
+  const Message first = *DeliverMessage(s, 1, 3, 10, at_start, 0, 0, &store);
   EXPECT_EQ(first.pose.x(), 99.0);  // the genuine message of the start step
-  const Message later = *Deliver(s, 2, 4, 13, &store);
+  const Message later = *Deliver(s, 1, 3, 13, &store);
   EXPECT_EQ(later.pose.x(), 99.0);
   EXPECT_EQ(later.sent_step, 13);
-  const Message after = *Deliver(s, 2, 4, 15, &store);
+  const Message after = *Deliver(s, 1, 3, 15, &store);
   EXPECT_EQ(after.pose.x(), 10.0);
 }
 
 TEST(NetworkTest, DropDeliversNothingInsideTheWindow) {
   const Scenario s = WithFault(FaultType::kDrop, 0.0);
   std::vector<std::optional<Message>> store(1);
-  EXPECT_FALSE(Deliver(s, 2, 4, 12, &store).has_value());
-  EXPECT_TRUE(Deliver(s, 2, 4, 15, &store).has_value());
-  EXPECT_TRUE(Deliver(s, 2, 5, 12, &store).has_value());
+  EXPECT_FALSE(Deliver(s, 1, 3, 12, &store).has_value());
+  EXPECT_TRUE(Deliver(s, 1, 3, 15, &store).has_value());
+  EXPECT_TRUE(Deliver(s, 1, 4, 12, &store).has_value());
 }
 
 TEST(NetworkTest, CompromisedVesselBiasesAllItsOutgoingLinks) {
   const Scenario s = WithFault(FaultType::kCompromised, 0.5, kPi);
   std::vector<std::optional<Message>> store(1);
-  ExpectShifted(*Deliver(s, 2, 4, 12, &store), SampleMessage(12), {-0.5, 0.0});
-  ExpectShifted(*Deliver(s, 2, 5, 12, &store), SampleMessage(12), {-0.5, 0.0});
-  ExpectShifted(*Deliver(s, 1, 2, 12, &store), SampleMessage(12), {0.0, 0.0});
+  ExpectShifted(*Deliver(s, 1, 3, 12, &store), SampleMessage(12), {-0.5, 0.0});
+  ExpectShifted(*Deliver(s, 1, 4, 12, &store), SampleMessage(12), {-0.5, 0.0});
+  ExpectShifted(*Deliver(s, 0, 1, 12, &store), SampleMessage(12), {0.0, 0.0});
 }
 
 TEST(NetworkTest, ActuatorFaultLeavesMessagesAlone) {
   const Scenario s = WithFault(FaultType::kActuator, 0.5);
   std::vector<std::optional<Message>> store(1);
-  ExpectShifted(*Deliver(s, 2, 4, 12, &store), SampleMessage(12), {0.0, 0.0});
+  ExpectShifted(*Deliver(s, 1, 3, 12, &store), SampleMessage(12), {0.0, 0.0});
 }
 
 TEST(NetworkTest, StaleMessageIsAdvancedInTime) {

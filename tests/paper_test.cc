@@ -52,17 +52,18 @@ TEST(PaperTest, PostVerificationDetectsBothLinkFaultsAndSwitchesToBackups) {
   const TrialResult r = RunExperiment("paper_faults.json");
   const std::vector<Event> declared = Declarations(r);
   ASSERT_EQ(declared.size(), 2u);
-  EXPECT_EQ(declared[0].sender, 2);
-  EXPECT_EQ(declared[0].receiver, 4);
+  // Vessels are 0-based in a TrialResult: the links 2 -> 4 and 3 -> 6.
+  EXPECT_EQ(declared[0].sender, 1);
+  EXPECT_EQ(declared[0].receiver, 3);
   EXPECT_TRUE(declared[0].step == 17 || declared[0].step == 18) << declared[0].step;
-  EXPECT_EQ(declared[1].sender, 3);
-  EXPECT_EQ(declared[1].receiver, 6);
+  EXPECT_EQ(declared[1].sender, 2);
+  EXPECT_EQ(declared[1].receiver, 5);
   EXPECT_TRUE(declared[1].step == 30 || declared[1].step == 31) << declared[1].step;
   std::vector<std::pair<int, int>> backups;
   for (const Event& e : r.events) {
     if (e.type == EventType::kBackupActivated) backups.emplace_back(e.sender, e.receiver);
   }
-  EXPECT_EQ(backups, (std::vector<std::pair<int, int>>{{5, 4}, {5, 6}}));
+  EXPECT_EQ(backups, (std::vector<std::pair<int, int>>{{4, 3}, {4, 5}}));  // 5 -> 4, 5 -> 6
   ASSERT_EQ(r.metrics.faults.size(), 2u);
   for (const FaultMetrics& f : r.metrics.faults) {
     EXPECT_TRUE(f.detected);

@@ -24,8 +24,8 @@ TEST(ScoresTest, UndetectedFaultCostsItsWholeWindow) {
 
 TEST(ScoresTest, DetectionOnTheFirstMessageLeavesOnlyThePreFaultError) {
   // Declared at 10 (delay 0): the damage at 11-12 came after it.
-  const TrialMetrics m =
-      ComputeTrialMetrics(TwentyStepsWithOneFault(), Series({11, 12}, 0.5), {{10, 2, 4}}, false);
+  const TrialMetrics m = ComputeTrialMetrics(TwentyStepsWithOneFault(), Series({11, 12}, 0.5),
+                                             {Declared(10, 2, 4)}, false);
   EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.5);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.01);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 0.0);
@@ -36,7 +36,8 @@ TEST(ScoresTest, DamageUpToTheDeclarationStepCounts) {
   // E(12) = 0.5 is not counted.
   std::vector<double> e = Series({12}, 0.5);
   e[11] = 0.3;
-  const TrialMetrics m = ComputeTrialMetrics(TwentyStepsWithOneFault(), e, {{11, 2, 4}}, false);
+  const TrialMetrics m =
+      ComputeTrialMetrics(TwentyStepsWithOneFault(), e, {Declared(11, 2, 4)}, false);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.3);
   EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.5);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 1.0);
@@ -45,9 +46,8 @@ TEST(ScoresTest, DamageUpToTheDeclarationStepCounts) {
 TEST(ScoresTest, LateDetectionAndOtherLinksAreNotDetections) {
   // 2->4 declared only at 13 (after end = 12) and 1->2 at 10: neither is a
   // detection of the fault.
-  const TrialMetrics m =
-      ComputeTrialMetrics(TwentyStepsWithOneFault(), Series({14}, 0.7), {{13, 2, 4}, {10, 1, 2}},
-                          false);
+  const TrialMetrics m = ComputeTrialMetrics(TwentyStepsWithOneFault(), Series({14}, 0.7),
+                                             {Declared(13, 2, 4), Declared(10, 1, 2)}, false);
   EXPECT_TRUE(m.faults[0].detected_late);
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.7);
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 6.0);
@@ -64,7 +64,7 @@ TEST(ScoresTest, SeveralFaultsGiveTheWorstOfThem) {
   // 0.25 at 5, undetected.
   std::vector<double> e = Series({13}, 0.4);
   e[5] = 0.25;
-  const TrialMetrics m = ComputeTrialMetrics(s, e, {{10, 2, 4}}, false);
+  const TrialMetrics m = ComputeTrialMetrics(s, e, {Declared(10, 2, 4)}, false);
   EXPECT_DOUBLE_EQ(m.scores.margin, 0.1 - 0.4);           // fault 0's window
   EXPECT_DOUBLE_EQ(m.scores.stealth_margin, 0.1 - 0.25);  // fault 1, never seen
   EXPECT_DOUBLE_EQ(m.scores.detection_delay, 6.0);        // fault 1's |W|
@@ -108,7 +108,8 @@ TEST(ScoresTest, NamesRoundTrip) {
 TEST(ScoresTest, JsonRoundTripIsExact) {
   std::vector<double> e = Series({12}, 0.5);
   e[11] = 0.1 + 1.0 / 3.0;
-  const TrialMetrics m = ComputeTrialMetrics(TwentyStepsWithOneFault(), e, {{11, 2, 4}}, false);
+  const TrialMetrics m =
+      ComputeTrialMetrics(TwentyStepsWithOneFault(), e, {Declared(11, 2, 4)}, false);
   const nlohmann::json j = TrialMetricsJson(m);
   ASSERT_TRUE(j.contains("scores"));
   const TrialMetrics back = TrialMetricsFromJson(nlohmann::json::parse(j.dump()), "t");

@@ -61,10 +61,10 @@ TEST(SolverFailureTest, AChosenSolveFailsAndTheControllerAppliesItsWarmStart) {
   const std::vector<Event> failures = SolverFailures(r);
   ASSERT_EQ(failures.size(), 2u);
   EXPECT_EQ(failures[0].step, 10);
-  EXPECT_EQ(failures[0].vessel, 2);
+  EXPECT_EQ(failures[0].vessel, 1);  // 0-based, as the hook's vessel
   EXPECT_EQ(failures[0].layer, Layer::kUpper);
   EXPECT_EQ(failures[1].step, 12);
-  EXPECT_EQ(failures[1].vessel, 3);
+  EXPECT_EQ(failures[1].vessel, 2);
   EXPECT_EQ(failures[1].layer, Layer::kLower);
 
   // The fallback: the warm start (the previous plan shifted), kept in bounds;

@@ -23,6 +23,17 @@ const char* ToString(EventType type) {
   return "unknown";
 }
 
+Event DeclarationEvent(const Declaration& d) {
+  Event e;
+  e.type = EventType::kLinkDeclaredFailed;
+  e.step = d.step;
+  e.sender = d.sender;
+  e.receiver = d.receiver;
+  e.residual = d.residual;
+  e.statistic = d.statistic;
+  return e;
+}
+
 const char* ToString(Layer layer) { return layer == Layer::kUpper ? "upper" : "lower"; }
 
 const char* ToString(SolveStatus s) {

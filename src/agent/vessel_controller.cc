@@ -224,31 +224,30 @@ const UpperLayerSolution& VesselController::Plan(int t,
   return upper_;
 }
 
-void VesselController::Declare(int t, InLink* l, double residual, EventLog* events) {
+Declaration VesselController::Declare(int t, InLink* l, double residual) {
   l->failed = true;
-  Event e;
-  e.type = EventType::kLinkDeclaredFailed;
-  e.step = t;
-  e.sender = l->sender + 1;
-  e.receiver = index_ + 1;
-  e.residual = residual;
-  if (std::isfinite(residual)) e.statistic = l->detector->statistic();
-  events->push_back(e);
+  Declaration d;
+  d.step = t;
+  d.sender = l->sender;
+  d.receiver = index_;
+  d.residual = residual;
+  if (std::isfinite(residual)) d.statistic = l->detector->statistic();
+  return d;
 }
 
-std::optional<double> VesselController::Receive(int t,
-                                                size_t link,
-                                                const std::optional<Message>& m,
-                                                EventLog* events) {
+VesselController::Receipt VesselController::Receive(int t,
+                                                    size_t link,
+                                                    const std::optional<Message>& m) {
   InLink& l = links_[link];
   const bool pv = c_->features.post_verification;
   const PvConfig& config = c_->scenario->pv;
+  Receipt receipt;
   if (!m) {
     ++l.missing;
     if (pv && l.missing >= config.drop_timeout) {
-      Declare(t, &l, std::numeric_limits<double>::quiet_NaN(), events);
+      receipt.declaration = Declare(t, &l, std::numeric_limits<double>::quiet_NaN());
     }
-    return std::nullopt;
+    return receipt;
   }
   // r_ij(s) = |pos(z_j(s)) - pos(z~_j^a(0|s))|, the reported pose against
   // what j's last accepted message predicted for the step s the message was
@@ -257,13 +256,14 @@ std::optional<double> VesselController::Receive(int t,
   const double residual = config.residual == ResidualComponents::kY
                               ? std::abs(m->pose.y() - predicted.y())
                               : (m->pose.head<2>() - predicted.head<2>()).norm();
+  receipt.residual = residual;
   if (pv && l.detector->Observe(residual)) {
-    Declare(t, &l, residual, events);  // discarded before anything in it is used
-    return residual;
+    receipt.declaration = Declare(t, &l, residual);  // discarded before anything in it is used
+    return receipt;
   }
   l.last = *m;
   l.missing = 0;
-  return residual;
+  return receipt;
 }
 
 bool VesselController::IsNewer(size_t link, const Message& m) const {
@@ -284,8 +284,8 @@ void VesselController::SwitchIfNeeded(int t, EventLog* events) {
       Event e;
       e.type = EventType::kBackupActivated;
       e.step = t;
-      e.sender = l.sender + 1;
-      e.receiver = index_ + 1;
+      e.sender = l.sender;
+      e.receiver = index_;
       events->push_back(e);
       return;
     }
@@ -295,7 +295,7 @@ void VesselController::SwitchIfNeeded(int t, EventLog* events) {
     Event e;
     e.type = EventType::kIsolated;
     e.step = t;
-    e.vessel = index_ + 1;
+    e.vessel = index_;
     events->push_back(e);
   }
 }

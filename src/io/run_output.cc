@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/model/vessel_id.h"
 
 namespace usvdmpc {
 
@@ -23,21 +24,23 @@ json Optional(const std::optional<T>& x) {
 json Vec(const Eigen::Vector3d& v) { return json::array({Number(v[0]), Number(v[1]), Number(v[2])}); }
 json Vec(const Eigen::Vector2d& v) { return json::array({Number(v[0]), Number(v[1])}); }
 
+// The run document's events carry SPEC's 1-based vessel ids; the trial's
+// records are 0-based (model/vessel_id.h).
 json EventJson(const Event& e) {
   json j = {{"type", ToString(e.type)}, {"step", e.step}};
   if (e.fault >= 0) j["fault"] = e.fault;
   if (e.type == EventType::kLinkDeclaredFailed) {
-    j["sender"] = e.sender;
-    j["receiver"] = e.receiver;
+    j["sender"] = VesselId(e.sender);
+    j["receiver"] = VesselId(e.receiver);
     j["residual"] = Number(e.residual);
     j["statistic"] = Number(e.statistic);
   } else if (e.type == EventType::kBackupActivated) {
-    j["sender"] = e.sender;
-    j["receiver"] = e.receiver;
+    j["sender"] = VesselId(e.sender);
+    j["receiver"] = VesselId(e.receiver);
   } else if (e.type == EventType::kIsolated) {
-    j["vessel"] = e.vessel;
+    j["vessel"] = VesselId(e.vessel);
   } else if (e.type == EventType::kSolverFailure) {
-    j["vessel"] = e.vessel;
+    j["vessel"] = VesselId(e.vessel);
     j["layer"] = ToString(e.layer);
   }
   return j;
@@ -166,14 +169,14 @@ json RunToJson(const Scenario& scenario, const TrialOptions& options, const Tria
       lower_output.push_back(Vec(tr.lower_output[t]));
       json step = json::array();
       for (const ResidualRecord& rr : tr.residuals[t]) {
-        json entry = {{"sender", rr.sender}, {"r", Number(rr.r)}};
+        json entry = {{"sender", VesselId(rr.sender)}, {"r", Number(rr.r)}};
         // A late message (network latency) says when it was sent.
         if (rr.sent_step != static_cast<int>(t)) entry["sent_step"] = rr.sent_step;
         step.push_back(entry);
       }
       residuals.push_back(step);
     }
-    vessels.push_back({{"id", static_cast<int>(i) + 1},
+    vessels.push_back({{"id", VesselId(static_cast<int>(i))},
                        {"pose", pose},
                        {"velocity", velocity},
                        {"upper_input", upper},
@@ -265,15 +268,17 @@ std::string RunSummaryText(const Scenario& s, const TrialResult& r) {
     if (e.type == EventType::kLinkDeclaredFailed) {
       std::snprintf(buf, sizeof buf,
                     "  step %d: link %d->%d declared failed (r = %.3g, %s statistic %.3g)\n",
-                    e.step, e.sender, e.receiver, e.residual, ToString(s.pv.detector),
+                    e.step, VesselId(e.sender), VesselId(e.receiver), e.residual,
+                    ToString(s.pv.detector),
                     e.statistic);
       out << buf;
     } else if (e.type == EventType::kBackupActivated) {
-      std::snprintf(buf, sizeof buf, "  step %d: backup %d->%d activated\n", e.step, e.sender,
-                    e.receiver);
+      std::snprintf(buf, sizeof buf, "  step %d: backup %d->%d activated\n", e.step,
+                    VesselId(e.sender), VesselId(e.receiver));
       out << buf;
     } else if (e.type == EventType::kIsolated) {
-      std::snprintf(buf, sizeof buf, "  step %d: vessel %d isolated\n", e.step, e.vessel);
+      std::snprintf(buf, sizeof buf, "  step %d: vessel %d isolated\n", e.step,
+                    VesselId(e.vessel));
       out << buf;
     }
   }

@@ -30,8 +30,10 @@ Eigen::Vector2d AdvancedReference(const Message& m, int t, const Eigen::Vector2d
 
 bool FaultActiveOnLink(const FaultConfig& f, int sender, int receiver, int t) {
   if (t < f.start || t >= f.end) return false;
-  if (IsLinkFault(f.type)) return f.link[0] == sender && f.link[1] == receiver;
-  return f.type == FaultType::kCompromised && f.agent == sender;
+  if (IsLinkFault(f.type)) {
+    return VesselIndex(f.link[0]) == sender && VesselIndex(f.link[1]) == receiver;
+  }
+  return f.type == FaultType::kCompromised && VesselIndex(f.agent) == sender;
 }
 
 namespace {
@@ -108,7 +110,7 @@ bool MessageLost(const NetworkConfig& network,
                  int t,
                  uint64_t seed,
                  uint64_t trial) {
-  const double p = network.LossOn(sender, receiver);
+  const double p = network.LossOn(VesselId(sender), VesselId(receiver));
   if (p <= 0.0) return false;
   Rng rng(seed, trial, StreamKind::kMessageLoss, LinkKey(sender, receiver),
           static_cast<uint64_t>(t));
@@ -149,11 +151,11 @@ int LatencyDraw(const LatencyConfig& latency, uint64_t seed, uint64_t trial, uin
 }
 
 Network::Channel& Network::ChannelOf(int sender, int receiver) {
-  Channel& c = channels_[static_cast<size_t>(sender - 1) * n_ + (receiver - 1)];
+  Channel& c = channels_[static_cast<size_t>(sender) * n_ + receiver];
   if (!c.ready) {
     c.ready = true;
-    c.latency = s_.network.LatencyOn(sender, receiver);
-    const BurstConfig burst = s_.network.BurstOn(sender, receiver);
+    c.latency = s_.network.LatencyOn(VesselId(sender), VesselId(receiver));
+    const BurstConfig burst = s_.network.BurstOn(VesselId(sender), VesselId(receiver));
     c.bursts = !burst.off();
     if (c.bursts) c.burst = BurstChain(burst, seed_, trial_, LinkKey(sender, receiver));
   }
@@ -161,7 +163,7 @@ Network::Channel& Network::ChannelOf(int sender, int receiver) {
 }
 
 int Network::FirstDue(int sender, int receiver) const {
-  return s_.network.LatencyOn(sender, receiver).min;
+  return s_.network.LatencyOn(VesselId(sender), VesselId(receiver)).min;
 }
 
 void Network::Send(int sender, int receiver, int t, const Message& genuine) {

@@ -6,6 +6,7 @@
 #include <limits>
 #include <numeric>
 
+#include "usvdmpc/model/vessel_id.h"
 #include "usvdmpc/net/topology.h"
 
 namespace usvdmpc {
@@ -16,10 +17,11 @@ std::vector<std::vector<std::array<int, 2>>> CorruptedLinks(const Scenario& s) {
   for (const FaultConfig& f : s.faults) {
     std::vector<std::array<int, 2>> links;
     if (IsLinkFault(f.type)) {
-      links.push_back(f.link);
+      links.push_back({VesselIndex(f.link[0]), VesselIndex(f.link[1])});
     } else {
       // A faulty vessel corrupts every link out of it, active or backup.
-      for (int r : topo.receivers[f.agent - 1]) links.push_back({f.agent, r + 1});
+      const int agent = VesselIndex(f.agent);
+      for (int r : topo.receivers[agent]) links.push_back({agent, r});
     }
     out.push_back(std::move(links));
   }
@@ -33,7 +35,8 @@ PairSeparation ClosestPair(const std::vector<Eigen::Vector2d>& p) {
     for (int j = i + 1; j < n; ++j) {
       const double d = (p[i] - p[j]).norm();
       // Strictly closer: the first pair in (i, j) order keeps a tie; NaN never wins.
-      if (d < best.distance) best = {d, i + 1, j + 1};
+      // The pair is of the metrics document (SPEC §11 `separation.vessels`): 1-based.
+      if (d < best.distance) best = {d, VesselId(i), VesselId(j)};
     }
   }
   return best;

@@ -200,7 +200,7 @@ struct FleetSimulation::Impl {
       Event e;
       e.type = EventType::kSolverFailure;
       e.step = t;
-      e.vessel = i + 1;
+      e.vessel = i;
       e.layer = layer;
       result.events.push_back(e);
     }
@@ -220,6 +220,14 @@ struct FleetSimulation::Impl {
     }
   }
 
+  // A declaration a receipt made: logged as an event where it happened and
+  // kept for the metrics.
+  void Record(const std::optional<Declaration>& d) {
+    if (!d) return;
+    result.events.push_back(DeclarationEvent(*d));
+    result.declarations.push_back(*d);
+  }
+
   // Step 6: delivery through the network, verification on receipt, then
   // switching.
   void DeliverAll(std::vector<std::vector<ResidualRecord>>* residuals) {
@@ -229,24 +237,27 @@ struct FleetSimulation::Impl {
         const InLink& link = receiver.links()[l];
         if (link.failed) continue;
         const int sender = link.sender;
-        network.Send(sender + 1, i + 1, t, fleet[sender].outbox());
+        network.Send(sender, i, t, fleet[sender].outbox());
         // What arrives now, in send order: each message sent after the last
         // accepted one is verified against the prediction for its own send
         // step; one overtaken by a later-sent message is discarded unheard.
         // A step with nothing new is a missing message once one can be due.
         bool heard = false;
-        for (const Message& m : network.Arrive(sender + 1, i + 1, t)) {
+        for (const Message& m : network.Arrive(sender, i, t)) {
           if (receiver.links()[l].failed) break;
           if (!receiver.IsNewer(l, m)) {
             ++stale_messages;
             continue;
           }
           heard = true;
-          const std::optional<double> r = receiver.Receive(t, l, m, &result.events);
-          if (r && residuals) (*residuals)[i].push_back({sender + 1, *r, m.sent_step});
+          const VesselController::Receipt got = receiver.Receive(t, l, m);
+          if (got.residual && residuals) {
+            (*residuals)[i].push_back({sender, *got.residual, m.sent_step});
+          }
+          Record(got.declaration);
         }
-        if (!heard && !receiver.links()[l].failed && t >= network.FirstDue(sender + 1, i + 1)) {
-          receiver.Receive(t, l, std::nullopt, &result.events);
+        if (!heard && !receiver.links()[l].failed && t >= network.FirstDue(sender, i)) {
+          Record(receiver.Receive(t, l, std::nullopt).declaration);
         }
       }
       receiver.SwitchIfNeeded(t, &result.events);
@@ -384,15 +395,9 @@ struct FleetSimulation::Impl {
   TrialResult Finish() {
     if (clock_started) TickClocks();
     clock_started = false;
-    std::vector<Declaration> declarations;
-    for (const Event& e : result.events) {
-      if (e.type == EventType::kLinkDeclaredFailed) {
-        declarations.push_back({e.step, e.sender, e.receiver});
-      }
-    }
     TrialOutcome outcome;
     outcome.formation_error = &result.formation_error;
-    outcome.declarations = &declarations;
+    outcome.declarations = &result.declarations;
     outcome.diverged = diverged;
     outcome.separation = &result.separation;
     for (int i = 1; i < n; ++i) outcome.isolated_vessels += fleet[i].HasHealthySender() ? 0 : 1;

@@ -4,7 +4,9 @@
 #include <initializer_list>
 #include <vector>
 
+#include "usvdmpc/agent/events.h"
 #include "usvdmpc/model/scenario.h"
+#include "usvdmpc/model/vessel_id.h"
 
 namespace usvdmpc {
 
@@ -33,6 +35,12 @@ inline std::vector<double> Series(std::initializer_list<int> out, double level =
   e[1] = 0.5;
   for (int t : out) e[t] = level;
   return e;
+}
+
+// A declaration of the link sender -> receiver given by SPEC ids (1-based,
+// as the faults' links above); a Declaration holds 0-based indices.
+inline Declaration Declared(int step, int sender, int receiver) {
+  return {step, VesselIndex(sender), VesselIndex(receiver)};
 }
 
 }  // namespace usvdmpc

@@ -12,6 +12,10 @@
 //   verification r_ij (SPEC §8.2)           Receive (the test: detector.h)
 //   switching to backups (SPEC §8.2)        SwitchIfNeeded
 //   problem P_i (SPEC §10)                  Control (the cost: lower_layer.h)
+//
+// Vessels are 0-based indices throughout (model/vessel_id.h): the
+// controller's own index, its links' senders, and the events and
+// declarations it reports.
 #pragma once
 
 #include <functional>
@@ -104,14 +108,18 @@ class VesselController {
                                  UpperLayerSolver* solver,
                                  const UpperObserver* observer,
                                  InjectedFault inject = InjectedFault::kNone);
+  // What one receipt did: the residual the message was verified with, if
+  // one was computed, and the link's declaration, if the receipt (a tripped
+  // detector or the drop timeout) declared it failed; the caller logs the
+  // declaration and hands it to the metrics.
+  struct Receipt {
+    std::optional<double> residual;
+    std::optional<Declaration> declaration;
+  };
   // Step 6: a message from links()[link] that arrives at t (nullopt: nothing
   // new arrived), verified against what the last accepted message predicted
-  // for the message's sent_step (t without latency). Returns the residual it
-  // was verified with, if one was computed.
-  std::optional<double> Receive(int t,
-                                size_t link,
-                                const std::optional<Message>& message,
-                                EventLog* events);
+  // for the message's sent_step (t without latency).
+  Receipt Receive(int t, size_t link, const std::optional<Message>& message);
   // True when m was sent after the last message accepted on links()[link]:
   // only such a message is verified; an older one, overtaken by a later-sent
   // one, is discarded unverified (network latency).
@@ -140,7 +148,7 @@ class VesselController {
   bool HasHealthySender() const;
 
  private:
-  void Declare(int t, InLink* link, double residual, EventLog* events);
+  Declaration Declare(int t, InLink* link, double residual);
 
   const ControllerContext* c_;
   int index_ = 0;                       // 0-based; 0 is the leader

@@ -1,4 +1,8 @@
 // Messages between vessels and the faults that corrupt them (SPEC §6.2-§6.3).
+//
+// Every sender and receiver here is a 0-based vessel index (model/vessel_id.h);
+// the Scenario's 1-based fault links, fault agents and per-link network
+// values are turned into indices where they are read, in network.cc.
 #pragma once
 
 #include <cstdint>
@@ -8,6 +12,7 @@
 #include <Eigen/Core>
 
 #include "usvdmpc/model/scenario.h"
+#include "usvdmpc/model/vessel_id.h"
 
 namespace usvdmpc {
 
@@ -43,7 +48,7 @@ void AlignedTrajectory(const Message& m, int t, int np, std::vector<Eigen::Vecto
 // `path_step` the reference displacement per step.
 Eigen::Vector2d AdvancedReference(const Message& m, int t, const Eigen::Vector2d& path_step);
 
-// Corrupts a message on the link sender -> receiver (1-based) sent at step t
+// Corrupts a message on the link sender -> receiver (0-based) sent at step t
 // according to the scenario's faults, in the order listed. Returns nullopt
 // when the message is dropped. `replay_store[f]` keeps the genuine message of
 // fault f's start step for `replay`. Noise draws come from the counter-based
@@ -58,10 +63,11 @@ std::optional<Message> DeliverMessage(const Scenario& scenario,
                                       uint64_t trial,
                                       std::vector<std::optional<Message>>* replay_store);
 
-// True when fault f corrupts messages on sender -> receiver at step t.
+// True when fault f corrupts messages on sender -> receiver (0-based) at
+// step t; f's link and agent are the scenario's 1-based ids.
 bool FaultActiveOnLink(const FaultConfig& f, int sender, int receiver, int t);
 
-// True when the message sent at step t on sender -> receiver (1-based) is
+// True when the message sent at step t on sender -> receiver (0-based) is
 // lost (SPEC §15 `network`): a Bernoulli draw with the link's probability
 // from the stream (seed, trial, message loss, sender << 16 | receiver, t),
 // so whether it is lost depends on nothing else; never drawn when the
@@ -73,9 +79,12 @@ bool MessageLost(const NetworkConfig& network,
                  uint64_t seed,
                  uint64_t trial);
 
-// The key of link sender -> receiver (1-based) in the counter-based streams.
+// The key of link sender -> receiver (0-based) in the counter-based streams:
+// the link's 1-based ids, id(sender) << 16 | id(receiver), so that a link's
+// draws are those of SPEC's streams whichever way the code counts.
 inline uint64_t LinkKey(int sender, int receiver) {
-  return static_cast<uint64_t>(sender) << 16 | static_cast<uint64_t>(receiver);
+  return static_cast<uint64_t>(VesselId(sender)) << 16 |
+         static_cast<uint64_t>(VesselId(receiver));
 }
 
 // The Gilbert-Elliott chain of one link (SPEC §15 `network.burst`): its state
@@ -116,7 +125,7 @@ int LatencyDraw(const LatencyConfig& latency, uint64_t seed, uint64_t trial, uin
 class Network {
  public:
   Network(const Scenario& scenario, uint64_t seed, uint64_t trial);
-  // Hands the genuine message of step t on sender -> receiver (1-based) to
+  // Hands the genuine message of step t on sender -> receiver (0-based) to
   // the channel.
   void Send(int sender, int receiver, int t, const Message& genuine);
   // The messages on sender -> receiver that arrive by step t and have not
@@ -148,7 +157,7 @@ class Network {
   uint64_t seed_, trial_;
   int n_ = 0;
   std::vector<std::optional<Message>> replay_store_;
-  std::vector<Channel> channels_;  // n x n, by (sender - 1) n + receiver - 1
+  std::vector<Channel> channels_;  // n x n, by sender n + receiver
   NetworkCounts counts_;
 };
 

@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 
+#include "usvdmpc/agent/events.h"
 #include "usvdmpc/model/scenario.h"
 #include "usvdmpc/net/network.h"
 
@@ -145,14 +146,9 @@ struct TrialMetrics {
   bool unrecovered() const;
 };
 
-// A declaration of the link sender -> receiver (1-based) at a step.
-struct Declaration {
-  int step = 0;
-  int sender = 0;
-  int receiver = 0;
-};
-
-// The links (1-based [sender, receiver]) each fault corrupts (SPEC §6.3).
+// The links ([sender, receiver], 0-based like a Declaration of events.h)
+// each fault corrupts (SPEC §6.3), from the scenario's 1-based fault links
+// and agents.
 std::vector<std::vector<std::array<int, 2>>> CorruptedLinks(const Scenario& scenario);
 
 // What a trial hands to the metrics.

@@ -5,6 +5,10 @@
 // The Scenario is shared read-only; all mutable scratch (the Ceres problems
 // of both layers) lives in a TrialWorkspace, one per thread, reused across
 // trials.
+//
+// Every vessel in a TrialResult is a 0-based index (model/vessel_id.h): the
+// events, the declarations, the residual records' senders and the order of
+// `vessels`; the run document's 1-based ids are written by io/run_output.h.
 #pragma once
 
 #include <cstdint>
@@ -44,7 +48,7 @@ struct TrialOptions {
 };
 
 struct ResidualRecord {
-  int sender = 0;  // 1-based
+  int sender = 0;  // 0-based
   double r = 0.0;
   int sent_step = -1;  // the step the verified message was sent at (the step itself without latency)
 };
@@ -92,6 +96,9 @@ struct TrialResult {
   std::vector<PairSeparation> separation;  // the closest pair at t (true positions)
   std::vector<VesselTrace> vessels;     // empty unless record_trace
   std::vector<Event> events;
+  // The links declared failed, in the order declared: what the metrics
+  // read (each is also a link_declared_failed event above).
+  std::vector<Declaration> declarations;
   LayerSolveRecord upper, lower;
   StepTiming timing;
   TrialMetrics metrics;
