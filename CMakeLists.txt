@@ -79,7 +79,8 @@ set(USVDMPC_CORE_SOURCES
   src/model/vessel.cc
   src/layers/layer_common.cc
   src/layers/lower_layer.cc
-  src/layers/reference_solver.cc
+  src/layers/reference_lower.cc
+  src/layers/reference_upper.cc
   src/layers/upper_layer.cc
   src/net/network.cc
   src/net/topology.cc
