@@ -78,6 +78,7 @@ set(USVDMPC_CORE_SOURCES
   src/model/scenario.cc
   src/model/vessel.cc
   src/layers/layer_common.cc
+  src/layers/layer_types.cc
   src/layers/lower_layer.cc
   src/layers/reference_lower.cc
   src/layers/reference_upper.cc

@@ -16,6 +16,7 @@
 #include "usvdmpc/mc/summary.h"
 #include "usvdmpc/mc/sweep.h"
 #include "usvdmpc/mc/sweep_runner.h"
+#include "support/function_hooks.h"
 
 namespace usvdmpc {
 namespace {
@@ -273,17 +274,17 @@ TEST(NetworkConditionsTrialTest, TheUpperLayerAlignsADelayedTrajectoryByItsSendS
   const Scenario s = Paper({{"network", {{"latency", {{"fixed", d}}}}}});
   std::map<int, std::vector<Eigen::Vector3d>> leader_assumed;
   std::map<int, std::vector<Eigen::Vector3d>> neighbour;
-  const std::function<void(int, int, const UpperLayerProblem&)> observe =
-      [&](int vessel, int t, const UpperLayerProblem& p) {
-        if (vessel == 0) leader_assumed[t] = p.z_assumed;
-        if (vessel == 1) {
-          ASSERT_EQ(p.neighbours.size(), 1u);
-          neighbour[t] = p.neighbours[0].trajectory;
-        }
-      };
+  FunctionHooks observe;
+  observe.upper = [&](int vessel, int t, const UpperLayerProblem& p) {
+    if (vessel == 0) leader_assumed[t] = p.z_assumed;
+    if (vessel == 1) {
+      ASSERT_EQ(p.neighbours.size(), 1u);
+      neighbour[t] = p.neighbours[0].trajectory;
+    }
+  };
   TrialWorkspace ws;
   TrialOptions options;
-  options.observe_upper = &observe;
+  options.hooks = &observe;
   RunTrial(s, options, &ws);
   int checked = 0;
   for (int t = d + 1; t < 30; ++t) {

@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "usvdmpc/base/geometry.h"
+#include "usvdmpc/layers/upper_layer.h"
 
 namespace usvdmpc {
 namespace {

@@ -12,6 +12,7 @@
 #include "usvdmpc/io/scenario_io.h"
 #include "usvdmpc/sim/sensing.h"
 #include "usvdmpc/sim/simulation.h"
+#include "support/function_hooks.h"
 
 namespace usvdmpc {
 namespace {
@@ -25,11 +26,13 @@ Scenario Paper(int steps, const nlohmann::json& sensing = nullptr) {
 // The pose z0 every upper-layer problem starts from: z0[t][i].
 struct UpperStarts {
   std::vector<std::vector<Eigen::Vector3d>> z0;
-  std::function<void(int, int, const UpperLayerProblem&)> observer =
-      [this](int i, int t, const UpperLayerProblem& p) {
-        if (static_cast<int>(z0.size()) <= t) z0.resize(t + 1, std::vector<Eigen::Vector3d>(6));
-        z0[t][i] = p.z0;
-      };
+  FunctionHooks hooks;
+  UpperStarts() {
+    hooks.upper = [this](int i, int t, const UpperLayerProblem& p) {
+      if (static_cast<int>(z0.size()) <= t) z0.resize(t + 1, std::vector<Eigen::Vector3d>(6));
+      z0[t][i] = p.z0;
+    };
+  }
 };
 
 TEST(SensingTest, ZeroStdAndBiasAreBitIdenticalToNoSensingKey) {
@@ -60,7 +63,7 @@ TEST(SensingTest, TheControllersSeeTheBiasAndTheMetricsTheTruth) {
   const Scenario biased = Paper(40, {{"pose_bias", {0.3, 0, 0}}});
   UpperStarts starts;
   TrialOptions options;
-  options.observe_upper = &starts.observer;
+  options.hooks = &starts.hooks;
   TrialWorkspace ws;
   const TrialResult r = RunTrial(biased, options, &ws);
   ASSERT_EQ(starts.z0.size(), 40u);
@@ -83,7 +86,7 @@ TEST(SensingTest, NoiseHasItsStdAndComesFromTheTrialsStream) {
   TrialOptions options;
   options.seed = 11;
   options.trial_index = 3;
-  options.observe_upper = &starts.observer;
+  options.hooks = &starts.hooks;
   TrialWorkspace ws;
   const TrialResult r = RunTrial(noisy, options, &ws);
   std::array<double, 3> sum{0, 0, 0}, sum2{0, 0, 0};
@@ -108,11 +111,11 @@ TEST(SensingTest, NoiseHasItsStdAndComesFromTheTrialsStream) {
   }
   // The same (seed, trial) draws the same noise; another trial other noise.
   UpperStarts again;
-  options.observe_upper = &again.observer;
+  options.hooks = &again.hooks;
   RunTrial(noisy, options, &ws);
   EXPECT_EQ(starts.z0, again.z0);
   UpperStarts other;
-  options.observe_upper = &other.observer;
+  options.hooks = &other.hooks;
   options.trial_index = 4;
   RunTrial(noisy, options, &ws);
   EXPECT_NE(starts.z0[10], other.z0[10]);
@@ -147,12 +150,12 @@ TEST(SensingTest, TheDynamicPlantsLowerLayerMeasuresNoisyVelocities) {
                            {"sensing", {{"velocity_std", {0.05, 0.05, 0.05}}}}};
   const Scenario s = ScenarioFromJson(doc, "test");
   std::vector<Eigen::Vector3d> nu0;
-  const std::function<void(int, int, const LowerLayerProblem&)> observer =
-      [&](int i, int, const LowerLayerProblem& p) {
-        if (i == 2) nu0.push_back(p.nu0);
-      };
+  FunctionHooks observer;
+  observer.lower = [&](int i, int, const LowerLayerProblem& p) {
+    if (i == 2) nu0.push_back(p.nu0);
+  };
   TrialOptions options;
-  options.observe_lower = &observer;
+  options.hooks = &observer;
   TrialWorkspace ws;
   const TrialResult r = RunTrial(s, options, &ws);
   ASSERT_EQ(nu0.size(), 4u);

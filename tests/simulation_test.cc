@@ -1,4 +1,4 @@
-// Solver failures inside a trial, injected through TrialOptions::inject_solve:
+// Solver failures inside a trial, injected through TrialOptions::hooks:
 // the controller falls back on its warm start, the failure is counted and
 // logged as a solver_failure event, the trial carries on, and a trial whose
 // vessels ran on the fallback alone is not a success.
@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "usvdmpc/io/scenario_io.h"
+#include "support/function_hooks.h"
 
 namespace usvdmpc {
 namespace {
@@ -35,23 +36,20 @@ TEST(SolverFailureTest, AChosenSolveFailsAndTheControllerAppliesItsWarmStart) {
   // 12 returns NaN, which the solver's finiteness check must catch.
   Eigen::Vector3d upper_warm = Eigen::Vector3d::Constant(99);
   Eigen::Vector2d lower_warm = Eigen::Vector2d::Constant(99);
-  const std::function<void(int, int, const UpperLayerProblem&)> observe_upper =
-      [&](int i, int t, const UpperLayerProblem& p) {
-        if (i == 1 && t == 10) upper_warm = p.warm_start[0];
-      };
-  const std::function<void(int, int, const LowerLayerProblem&)> observe_lower =
-      [&](int i, int t, const LowerLayerProblem& p) {
-        if (i == 2 && t == 12) lower_warm = p.warm_start[0];
-      };
-  const std::function<InjectedFault(int, int, Layer)> inject = [](int i, int t, Layer layer) {
-    if (layer == Layer::kUpper && i == 1 && t == 10) return InjectedFault::kFailure;
-    if (layer == Layer::kLower && i == 2 && t == 12) return InjectedFault::kNonFinite;
-    return InjectedFault::kNone;
+  FunctionHooks hooks;
+  hooks.upper = [&](int i, int t, const UpperLayerProblem& p) {
+    if (i == 1 && t == 10) upper_warm = p.warm_start[0];
+  };
+  hooks.lower = [&](int i, int t, const LowerLayerProblem& p) {
+    if (i == 2 && t == 12) lower_warm = p.warm_start[0];
+  };
+  hooks.fault = [](Layer layer, int i, int t) {
+    if (layer == Layer::kUpper && i == 1 && t == 10) return SolveFault::kFailure;
+    if (layer == Layer::kLower && i == 2 && t == 12) return SolveFault::kNonFinite;
+    return SolveFault::kNone;
   };
   TrialOptions options;
-  options.observe_upper = &observe_upper;
-  options.observe_lower = &observe_lower;
-  options.inject_solve = &inject;
+  options.hooks = &hooks;
   const TrialResult r = RunTrial(s, options, &workspace);
 
   EXPECT_EQ(r.steps_run, s.steps);  // the trial carried on
@@ -102,12 +100,13 @@ TEST(SolverFailureTest, ATrialWhoseSolvesAllFailIsNotASuccess) {
   ASSERT_TRUE(healthy.metrics.success);
 
   for (const Layer failing : {Layer::kUpper, Layer::kLower}) {
-    for (const InjectedFault fault : {InjectedFault::kFailure, InjectedFault::kNonFinite}) {
-      const std::function<InjectedFault(int, int, Layer)> inject = [&](int, int, Layer layer) {
-        return layer == failing ? fault : InjectedFault::kNone;
+    for (const SolveFault fault : {SolveFault::kFailure, SolveFault::kNonFinite}) {
+      FunctionHooks inject;
+      inject.fault = [&](Layer layer, int, int) {
+        return layer == failing ? fault : SolveFault::kNone;
       };
       TrialOptions options;
-      options.inject_solve = &inject;
+      options.hooks = &inject;
       const TrialResult r = RunTrial(s, options, &workspace);
       const LayerSolveRecord& record = failing == Layer::kUpper ? r.upper : r.lower;
       const int solves = static_cast<int>(record.solve_us.size());
@@ -124,20 +123,21 @@ TEST(SolverFailureTest, ATrialWhoseSolvesAllFailIsNotASuccess) {
   }
 
   // One vessel whose every upper solve fails is enough.
-  const std::function<InjectedFault(int, int, Layer)> vessel_4 = [](int i, int, Layer layer) {
-    return i == 3 && layer == Layer::kUpper ? InjectedFault::kFailure : InjectedFault::kNone;
+  FunctionHooks vessel_4;
+  vessel_4.fault = [](Layer layer, int i, int) {
+    return i == 3 && layer == Layer::kUpper ? SolveFault::kFailure : SolveFault::kNone;
   };
   TrialOptions options;
-  options.inject_solve = &vessel_4;
+  options.hooks = &vessel_4;
   const TrialResult r = RunTrial(s, options, &workspace);
   EXPECT_EQ(r.upper.failures, s.steps);
   EXPECT_FALSE(r.metrics.success);
   // All but one of its solves failing leaves the success rule to E.
-  const std::function<InjectedFault(int, int, Layer)> all_but_one = [](int i, int t, Layer layer) {
-    return i == 3 && layer == Layer::kUpper && t != 0 ? InjectedFault::kFailure
-                                                      : InjectedFault::kNone;
+  FunctionHooks all_but_one;
+  all_but_one.fault = [](Layer layer, int i, int t) {
+    return i == 3 && layer == Layer::kUpper && t != 0 ? SolveFault::kFailure : SolveFault::kNone;
   };
-  options.inject_solve = &all_but_one;
+  options.hooks = &all_but_one;
   EXPECT_TRUE(RunTrial(s, options, &workspace).metrics.success);
 }
 

@@ -11,7 +11,9 @@
 #include <string>
 #include <vector>
 
+#include "layers/solve_injection.h"
 #include "support/bench_instances.h"
+#include "support/function_hooks.h"
 #include "usvdmpc/layers/lower_layer.h"
 #include "usvdmpc/layers/reference_solver.h"
 #include "usvdmpc/io/scenario_io.h"
@@ -20,6 +22,8 @@
 
 namespace usvdmpc {
 namespace {
+
+using internal::SolveInjection;
 
 std::string Experiment(const std::string& name) {
   return std::string(USVDMPC_SOURCE_DIR) + "/experiments/" + name;
@@ -110,8 +114,9 @@ TEST(SolverBackendTest, AFallbackEndsExactlyWhereTheCeresBackendEnds) {
   UpperReferenceSolver reference(r.upper_options);
   UpperLayerSolution a, b, c;
   for (size_t i = 0; i < r.upper.size(); i += 7) {
-    backend.Solve(r.upper[i], &a, InjectedFault::kReferenceNoConvergence);
-    ceres.Solve(r.upper[i], &b, InjectedFault::kReferenceNoConvergence);  // no effect here
+    SolveInjection::Solve(&backend, r.upper[i], &a, SolveFault::kReferenceNoConvergence);
+    // No effect on the Ceres backend:
+    SolveInjection::Solve(&ceres, r.upper[i], &b, SolveFault::kReferenceNoConvergence);
     reference.Solve(r.upper[i], &c);
     EXPECT_TRUE(a.fallback);
     EXPECT_FALSE(b.fallback);
@@ -127,7 +132,8 @@ TEST(SolverBackendTest, AFallbackEndsExactlyWhereTheCeresBackendEnds) {
   LowerLayerSolver lower_ceres(r.model, lower_ceres_options);
   LowerLayerSolution d, e;
   for (size_t i = 0; i < r.lower.size(); i += 7) {
-    lower_backend.Solve(r.lower[i], &d, InjectedFault::kReferenceNoConvergence);
+    SolveInjection::Solve(&lower_backend, r.lower[i], &d,
+                          SolveFault::kReferenceNoConvergence);
     lower_ceres.Solve(r.lower[i], &e);
     EXPECT_TRUE(d.fallback);
     EXPECT_EQ(d.inputs, e.inputs) << "lower instance " << i;
@@ -142,10 +148,10 @@ TEST(SolverBackendTest, AFailureFallsBackOnTheWarmStartWithEitherBackend) {
   UpperLayerOptions ceres_options = r.upper_options;
   ceres_options.solver = SolverBackend::kCeres;
   UpperLayerSolver backend(r.upper_options), ceres(ceres_options);
-  for (InjectedFault fault : {InjectedFault::kFailure, InjectedFault::kNonFinite}) {
+  for (SolveFault fault : {SolveFault::kFailure, SolveFault::kNonFinite}) {
     UpperLayerSolution a, b;
-    backend.Solve(r.upper[40], &a, fault);
-    ceres.Solve(r.upper[40], &b, fault);
+    SolveInjection::Solve(&backend, r.upper[40], &a, fault);
+    SolveInjection::Solve(&ceres, r.upper[40], &b, fault);
     EXPECT_EQ(a.status, SolveStatus::kFailure);
     EXPECT_EQ(a.inputs, b.inputs);
     EXPECT_EQ(a.trajectory, b.trajectory);
@@ -158,13 +164,14 @@ TEST(SolverBackendTest, TrialCountsReferenceSolvesAndFallbacks) {
   TrialWorkspace workspace;
   // Vessel 3's upper solves at steps 10..14 and vessel 1's lower solves at
   // steps 20..22 are handed to Ceres.
-  const std::function<InjectedFault(int, int, Layer)> inject = [](int i, int t, Layer layer) {
+  FunctionHooks inject;
+  inject.fault = [](Layer layer, int i, int t) {
     const bool upper = layer == Layer::kUpper && i == 2 && t >= 10 && t < 15;
     const bool lower = layer == Layer::kLower && i == 0 && t >= 20 && t < 23;
-    return upper || lower ? InjectedFault::kReferenceNoConvergence : InjectedFault::kNone;
+    return upper || lower ? SolveFault::kReferenceNoConvergence : SolveFault::kNone;
   };
   TrialOptions options;
-  options.inject_solve = &inject;
+  options.hooks = &inject;
   const TrialResult r = RunTrial(s, options, &workspace);
   const int solves = s.steps * s.num_vessels();
   EXPECT_EQ(r.upper.reference_solves, solves);

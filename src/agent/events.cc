@@ -1,7 +1,5 @@
 #include "usvdmpc/agent/events.h"
 
-#include "usvdmpc/model/solve_status.h"
-
 namespace usvdmpc {
 
 // The spellings of SPEC §13.
@@ -24,17 +22,5 @@ const char* ToString(EventType type) {
 }
 
 const char* ToString(Layer layer) { return layer == Layer::kUpper ? "upper" : "lower"; }
-
-const char* ToString(SolveStatus s) {
-  switch (s) {
-    case SolveStatus::kConverged:
-      return "converged";
-    case SolveStatus::kNoConvergence:
-      return "no_convergence";
-    case SolveStatus::kFailure:
-      return "failure";
-  }
-  return "unknown";
-}
 
 }  // namespace usvdmpc

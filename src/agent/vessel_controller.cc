@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "layers/solve_injection.h"
 #include "usvdmpc/base/geometry.h"
 #include "usvdmpc/model/kinematics.h"
 
@@ -158,8 +159,7 @@ const UpperLayerSolution& VesselController::Plan(int t,
                                                  const Eigen::Vector3d& measured_pose,
                                                  const Eigen::Vector3d& measured_nu,
                                                  UpperLayerSolver* solver,
-                                                 const UpperObserver* observer,
-                                                 InjectedFault inject) {
+                                                 TrialHooks* hooks) {
   const Scenario& s = *c_->scenario;
   const int np = c_->upper.np;
   UpperLayerProblem& p = upper_problem_;
@@ -202,8 +202,12 @@ const UpperLayerSolution& VesselController::Plan(int t,
   }
   p.neighbours.resize(used);
   p.warm_start = upper_warm_;
-  if (observer) (*observer)(index_, t, p);
-  solver->Solve(p, &upper_, inject);
+  if (hooks == nullptr) {
+    solver->Solve(p, &upper_);
+  } else {
+    hooks->OnUpperProblem(index_, t, p);
+    internal::SolveInjection::Solve(solver, p, &upper_, hooks->OnSolve(Layer::kUpper, index_, t));
+  }
 
   // Warm start for t+1: the solution shifted by one, last input repeated.
   const int nc = static_cast<int>(upper_.inputs.size());
@@ -304,8 +308,7 @@ const LowerLayerSolution& VesselController::Control(int t,
                                                     int q,
                                                     const Eigen::Vector3d& measured_nu,
                                                     LowerLayerSolver* solver,
-                                                    const LowerObserver* observer,
-                                                    InjectedFault inject) {
+                                                    TrialHooks* hooks) {
   const Scenario& s = *c_->scenario;
   const double h = c_->lower.dt_s;
   LowerLayerProblem& p = lower_problem_;
@@ -322,8 +325,12 @@ const LowerLayerSolution& VesselController::Control(int t,
   p.nu_ref[0] = p.nu_ref[1];
   p.tau_eq = c_->InputReferenceFor(p.nu_ref[1]);
   p.warm_start = lower_warm_;
-  if (observer) (*observer)(index_, t, p);
-  solver->Solve(p, &lower_, inject);
+  if (hooks == nullptr) {
+    solver->Solve(p, &lower_);
+  } else {
+    hooks->OnLowerProblem(index_, t, p);
+    internal::SolveInjection::Solve(solver, p, &lower_, hooks->OnSolve(Layer::kLower, index_, t));
+  }
   const int nc = static_cast<int>(lower_.inputs.size());
   for (int k = 0; k < nc; ++k) lower_warm_[k] = lower_.inputs[std::min(k + 1, nc - 1)];
   return lower_;

@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace usvdmpc::internal {
 
@@ -129,9 +130,10 @@ BoxedProblem::BoxedProblem(ceres::CostFunction* cost,
       options_(options) {
   options_.callbacks.push_back(&arrival_);
   arrival_.owner = this;
-  if (n_ > 64 || cost->parameter_block_sizes().size() != 1 ||
+  if (n_ > kMaxVariables || cost->parameter_block_sizes().size() != 1 ||
       cost->parameter_block_sizes()[0] != n_ || hi.size() != lo.size()) {
-    throw std::invalid_argument("BoxedProblem: one parameter block of at most 64 values");
+    throw std::invalid_argument("BoxedProblem: one parameter block of at most " +
+                                std::to_string(kMaxVariables) + " values");
   }
   problem_ = std::make_unique<ceres::Problem>();
   problem_->AddResidualBlock(new HeldColumns(cost, this), nullptr, x_.data());

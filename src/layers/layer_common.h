@@ -5,14 +5,17 @@
 
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <memory>
+#include <stdexcept>
+#include <string>
 #include <utility>
 #include <vector>
 
 #include "usvdmpc/base/geometry.h"
 #include "usvdmpc/layers/limits.h"
-#include "usvdmpc/layers/upper_layer.h"
+#include "usvdmpc/layers/layer_types.h"
 
 namespace usvdmpc::internal {
 
@@ -29,10 +32,17 @@ T WrappedDifference(const T& d) {
   return d + (WrapAngle(a) - a);
 }
 
-// Calls f.template operator()<NC>() for the runtime value nc in 1..kMax.
+// Calls f.template operator()<NC>() for the runtime value nc in
+// 1..kMaxControlHorizon; throws std::invalid_argument for any other (the
+// constructors check their options first: this is the last guard against
+// building a cost function of another size than the bounds).
 template <int NC = 1, typename F>
 auto DispatchControlHorizon(int nc, F&& f) {
   if constexpr (NC >= kMaxControlHorizon) {
+    if (nc != NC) {
+      throw std::invalid_argument("control horizon " + std::to_string(nc) + " not in 1.." +
+                                  std::to_string(kMaxControlHorizon) + " (kMaxControlHorizon)");
+    }
     return f.template operator()<NC>();
   } else {
     if (nc == NC) return f.template operator()<NC>();
@@ -53,17 +63,17 @@ inline double MicrosecondsSince(std::chrono::steady_clock::time_point t0) {
 // The `reference` backend's first try (either layer): the reference solver,
 // if the layer has one, solves into *solution; true when it converged.
 // Otherwise solution->fallback says whether it ran (Ceres then solves again,
-// its iterations added to the reference solver's). `inject` may make the
+// its iterations added to the reference solver's). `fault` may make the
 // reference solve report no convergence (tests).
 template <typename Reference, typename Problem, typename Solution>
 bool SolvedByReference(Reference* reference,
                        const Problem& problem,
                        Solution* solution,
-                       InjectedFault inject) {
+                       SolveFault fault) {
   solution->fallback = false;
   if (reference == nullptr) return false;
   reference->Solve(problem, solution);
-  if (inject == InjectedFault::kReferenceNoConvergence) {
+  if (fault == SolveFault::kReferenceNoConvergence) {
     solution->status = SolveStatus::kNoConvergence;
   }
   solution->fallback = solution->status != SolveStatus::kConverged;
@@ -108,6 +118,11 @@ bool SolvedByReference(Reference* reference,
 // of the N_p 20 upper solves.)
 class BoxedProblem {
  public:
+  // The held, pinned and fixed sets are bit masks of one uint64_t: at most
+  // this many coordinates (the layers static_assert their largest problem
+  // against it; the constructor checks the size it is given).
+  static constexpr int kMaxVariables = std::numeric_limits<uint64_t>::digits;
+
   struct Result {
     ceres::TerminationType termination = ceres::FAILURE;
     int iterations = 0;  // Ceres steps (successful + unsuccessful), all passes

@@ -8,11 +8,16 @@
 
 #include "layers/layer_common.h"
 #include "layers/lower_residuals.h"
+#include "layers/options_check.h"
 #include "usvdmpc/layers/reference_solver.h"
 
 namespace usvdmpc {
 
 using internal::ScalarPart;
+
+// The decision vector is 2 N_c values, held in BoxedProblem's 64-bit masks.
+static_assert(2 * kMaxControlHorizon <= internal::BoxedProblem::kMaxVariables,
+              "kMaxControlHorizon: 2 N_c lower-layer inputs must fit BoxedProblem's masks");
 
 int LowerResidualCount(int np, int nc) { return 3 * np + 2 * nc; }
 
@@ -471,7 +476,9 @@ struct LowerLayerSolver::Impl {
 };
 
 LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOptions& options)
-    : model_(model), options_(options), impl_(std::make_unique<Impl>(model_)) {
+    : model_(internal::ValidatedModel(model, "LowerLayerSolver")),
+      options_(internal::Validated(options)),
+      impl_(std::make_unique<Impl>(model_)) {
   Impl& im = *impl_;
   im.data.Prepare(&options_, &im.dynamics);
   // The structure never changes: one problem for the life of the workspace.
@@ -497,13 +504,17 @@ LowerLayerSolver::LowerLayerSolver(const VesselModel& model, const LowerLayerOpt
 
 LowerLayerSolver::~LowerLayerSolver() = default;
 
-void LowerLayerSolver::Solve(const LowerLayerProblem& problem,
-                             LowerLayerSolution* solution,
-                             InjectedFault inject) {
+void LowerLayerSolver::Solve(const LowerLayerProblem& problem, LowerLayerSolution* solution) {
+  SolveInjected(problem, solution, SolveFault::kNone);
+}
+
+void LowerLayerSolver::SolveInjected(const LowerLayerProblem& problem,
+                                     LowerLayerSolution* solution,
+                                     SolveFault fault) {
   const auto t0 = std::chrono::steady_clock::now();
   Impl& im = *impl_;
   const int nc = options_.nc;
-  if (!internal::SolvedByReference(im.reference.get(), problem, solution, inject)) {
+  if (!internal::SolvedByReference(im.reference.get(), problem, solution, fault)) {
     const int reference_iterations = solution->fallback ? solution->iterations : 0;
     im.data.problem = &problem;
     im.data.c = model_.M_inv * problem.tau_d;
@@ -519,8 +530,8 @@ void LowerLayerSolver::Solve(const LowerLayerProblem& problem,
     for (int k = 0; k < nc; ++k) solution->inputs[k] = Eigen::Vector2d(x[2 * k], x[2 * k + 1]);
     solution->cost = im.result.cost;
   }
-  if (inject == InjectedFault::kFailure) solution->status = SolveStatus::kFailure;
-  if (inject == InjectedFault::kNonFinite) {
+  if (fault == SolveFault::kFailure) solution->status = SolveStatus::kFailure;
+  if (fault == SolveFault::kNonFinite) {
     solution->inputs[0][0] = std::numeric_limits<double>::quiet_NaN();
   }
   bool finite = true;

@@ -4,8 +4,10 @@
 #include <array>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
+#include "layers/options_check.h"
 #include "layers/reference_dense.h"
 #include "usvdmpc/layers/reference_solver.h"
 
@@ -75,10 +77,8 @@ struct Rk4Stages {
 class LowerModel {
  public:
   LowerModel(const VesselModel& model, const LowerLayerOptions& options)
-      : model_(model), options_(options) {
-    if (options.np < 1 || options.nc < 1) {
-      throw std::invalid_argument("lower reference solver: np and nc must be >= 1");
-    }
+      : model_(internal::ValidatedModel(model, "LowerReferenceSolver")),
+        options_(internal::Validated(options)) {
     np_ = options.np;
     nc_ = options.nc;
     nu_.resize(np_ + 1);
@@ -446,11 +446,15 @@ LowerReferenceSolver::LowerReferenceSolver(const VesselModel& model,
                                            const LowerLayerOptions& options,
                                            const ReferenceSolverSettings& settings)
     : impl_(nullptr) {
+  internal::Validated(options);
   // The hand-derived sensitivities follow one RK4 step per lower period.
   if (options.prediction_substeps != 1) {
-    throw std::invalid_argument("LowerReferenceSolver predicts one RK4 step per period");
+    throw std::invalid_argument("LowerLayerOptions.prediction_substeps = " +
+                                std::to_string(options.prediction_substeps) +
+                                ": must be 1 for LowerReferenceSolver (it predicts one RK4 "
+                                "step per lower period)");
   }
-  impl_ = std::make_unique<Impl>(model, options, settings);
+  impl_ = std::make_unique<Impl>(model, options, internal::Validated(settings));
 }
 LowerReferenceSolver::~LowerReferenceSolver() = default;
 LowerReferenceSolver::LowerReferenceSolver(LowerReferenceSolver&&) noexcept = default;

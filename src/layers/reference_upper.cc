@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "layers/options_check.h"
 #include "layers/reference_dense.h"
 #include "usvdmpc/base/geometry.h"
 #include "usvdmpc/layers/reference_solver.h"
@@ -39,10 +40,8 @@ Vector3d PoseDifference(const Vector3d& z, const Vector3d& target) {
 
 class UpperModel {
  public:
-  explicit UpperModel(const UpperLayerOptions& options) : options_(options) {
-    if (options.np < 1 || options.nc < 1) {
-      throw std::invalid_argument("upper reference solver: np and nc must be >= 1");
-    }
+  explicit UpperModel(const UpperLayerOptions& options)
+      : options_(internal::Validated(options)) {
     np_ = options.np;
     nc_ = options.nc;
     z_.resize(np_ + 1);
@@ -413,7 +412,7 @@ struct UpperReferenceSolver::Impl {
 
 UpperReferenceSolver::UpperReferenceSolver(const UpperLayerOptions& options,
                                            const ReferenceSolverSettings& settings)
-    : impl_(std::make_unique<Impl>(options, settings)) {}
+    : impl_(std::make_unique<Impl>(options, internal::Validated(settings))) {}
 UpperReferenceSolver::~UpperReferenceSolver() = default;
 UpperReferenceSolver::UpperReferenceSolver(UpperReferenceSolver&&) noexcept = default;
 UpperReferenceSolver& UpperReferenceSolver::operator=(UpperReferenceSolver&&) noexcept =

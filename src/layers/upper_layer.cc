@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "layers/layer_common.h"
+#include "layers/options_check.h"
 #include "layers/upper_residuals.h"
 #include "usvdmpc/model/kinematics.h"
 #include "usvdmpc/layers/reference_solver.h"
@@ -13,6 +14,10 @@
 namespace usvdmpc {
 
 using internal::ScalarPart;
+
+// The decision vector is 3 N_c values, held in BoxedProblem's 64-bit masks.
+static_assert(3 * kMaxControlHorizon <= internal::BoxedProblem::kMaxVariables,
+              "kMaxControlHorizon: 3 N_c upper-layer inputs must fit BoxedProblem's masks");
 
 int UpperResidualCount(int np, int nc, bool use_assumed, int num_neighbours, bool rate_term) {
   return 3 * np * (2 + (use_assumed ? 1 : 0) + num_neighbours) + 3 + (rate_term ? 3 * nc : 0);
@@ -345,7 +350,7 @@ bool EvaluateUpperResiduals(const UpperLayerOptions& options,
 }  // namespace internal
 
 UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
-    : options_(options), impl_(std::make_unique<Impl>()) {
+    : options_(internal::Validated(options)), impl_(std::make_unique<Impl>()) {
   Impl& im = *impl_;
   const UpperLayerOptions& o = options_;
   im.data.Prepare(&options_);
@@ -369,13 +374,17 @@ UpperLayerSolver::UpperLayerSolver(const UpperLayerOptions& options)
 
 UpperLayerSolver::~UpperLayerSolver() = default;
 
-void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
-                             UpperLayerSolution* solution,
-                             InjectedFault inject) {
+void UpperLayerSolver::Solve(const UpperLayerProblem& problem, UpperLayerSolution* solution) {
+  SolveInjected(problem, solution, SolveFault::kNone);
+}
+
+void UpperLayerSolver::SolveInjected(const UpperLayerProblem& problem,
+                                     UpperLayerSolution* solution,
+                                     SolveFault fault) {
   Impl& im = *impl_;
   const auto t0 = std::chrono::steady_clock::now();
   const int nc = options_.nc;
-  if (!internal::SolvedByReference(im.reference.get(), problem, solution, inject)) {
+  if (!internal::SolvedByReference(im.reference.get(), problem, solution, fault)) {
     // Ceres, from the warm start (a fallback solve ends where the Ceres
     // backend would).
     const int reference_iterations = solution->fallback ? solution->iterations : 0;
@@ -396,8 +405,8 @@ void UpperLayerSolver::Solve(const UpperLayerProblem& problem,
     }
     solution->cost = im.result.cost;
   }
-  if (inject == InjectedFault::kFailure) solution->status = SolveStatus::kFailure;
-  if (inject == InjectedFault::kNonFinite) {
+  if (fault == SolveFault::kFailure) solution->status = SolveStatus::kFailure;
+  if (fault == SolveFault::kNonFinite) {
     solution->inputs[0][0] = std::numeric_limits<double>::quiet_NaN();
   }
   bool finite = true;

@@ -181,10 +181,6 @@ struct FleetSimulation::Impl {
     }
   }
 
-  InjectedFault Injected(int i, Layer layer) const {
-    return options.inject_solve ? (*options.inject_solve)(i, t, layer) : InjectedFault::kNone;
-  }
-
   void RecordSolve(double us, int iterations, SolveStatus status, LayerSolveRecord* rec, int i,
                    Layer layer, SolverBackend backend, bool fallback) {
     rec->solve_us.push_back(us);
@@ -211,8 +207,7 @@ struct FleetSimulation::Impl {
     for (int i = 0; i < n; ++i) {
       const VesselClass& c = *class_of[i];
       const UpperLayerSolution& u =
-          fleet[i].Plan(t, measured_pose[i], measured_nu[i], c.upper_solver,
-                        options.observe_upper, Injected(i, Layer::kUpper));
+          fleet[i].Plan(t, measured_pose[i], measured_nu[i], c.upper_solver, options.hooks);
       RecordSolve(u.solve_us, u.iterations, u.status, &result.upper, i, Layer::kUpper,
                   c.context->upper.solver, u.fallback);
       result.upper.max_terminal_residual =
@@ -262,7 +257,7 @@ struct FleetSimulation::Impl {
         const VesselClass& c = *class_of[i];
         const LowerLayerSolution& l =
             fleet[i].Control(t, q, sensing.LowerVelocity(i, t, q, plant.lower_velocity(i)),
-                             c.lower_solver, options.observe_lower, Injected(i, Layer::kLower));
+                             c.lower_solver, options.hooks);
         RecordSolve(l.solve_us, l.iterations, l.status, &result.lower, i, Layer::kLower,
                     c.context->lower.solver, l.fallback);
       }

@@ -8,6 +8,7 @@
 #include "usvdmpc/base/geometry.h"
 #include "usvdmpc/base/rng.h"
 #include "usvdmpc/sim/simulation.h"
+#include "support/function_hooks.h"
 
 namespace usvdmpc {
 
@@ -30,16 +31,14 @@ RecordedProblems RecordProblems(const Scenario& scenario, int np) {
     out.slot_world.push_back(Rotation2(s.reference.heading) * Eigen::Vector2d(o[0], o[1]));
   }
   out.upper.resize(static_cast<size_t>(s.steps) * out.num_vessels);
-  const std::function<void(int, int, const UpperLayerProblem&)> on_upper =
-      [&](int vessel, int step, const UpperLayerProblem& p) {
-        out.upper[static_cast<size_t>(step) * out.num_vessels + vessel] = p;
-      };
-  const std::function<void(int, int, const LowerLayerProblem&)> on_lower =
-      [&](int, int, const LowerLayerProblem& p) { out.lower.push_back(p); };
+  FunctionHooks record;
+  record.upper = [&](int vessel, int step, const UpperLayerProblem& p) {
+    out.upper[static_cast<size_t>(step) * out.num_vessels + vessel] = p;
+  };
+  record.lower = [&](int, int, const LowerLayerProblem& p) { out.lower.push_back(p); };
   TrialOptions options;
   options.record_trace = false;
-  options.observe_upper = &on_upper;
-  options.observe_lower = &on_lower;
+  options.hooks = &record;
   TrialWorkspace workspace;
   const TrialResult result = RunTrial(s, options, &workspace);
   out.steps = result.steps_run;

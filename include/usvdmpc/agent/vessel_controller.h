@@ -23,6 +23,7 @@
 
 #include "usvdmpc/agent/detector.h"
 #include "usvdmpc/agent/events.h"
+#include "usvdmpc/agent/trial_hooks.h"
 #include "usvdmpc/layers/lower_layer.h"
 #include "usvdmpc/net/network.h"
 #include "usvdmpc/model/scenario.h"
@@ -77,9 +78,6 @@ struct InLink {
 
 class VesselController {
  public:
-  using UpperObserver = std::function<void(int, int, const UpperLayerProblem&)>;
-  using LowerObserver = std::function<void(int, int, const LowerLayerProblem&)>;
-
   // Initialization before step 0 (SPEC D16): exact reference, assumed inputs
   // nu(0) and their rollout from pose(0), which is also the first message.
   VesselController(const ControllerContext& context,
@@ -96,14 +94,13 @@ class VesselController {
   // Step 2 (SPEC §8.1): e_i(t) and d_hat from the measured pose.
   void Compensate(const Eigen::Vector3d& measured_pose);
   // Steps 3-5: problem F_i, the assumed trajectory z^a(.|t+1) and the
-  // message of step t.
-  // `inject` (tests only) is handed to the solver.
+  // message of step t. `hooks` (may be null) sees the problem and may
+  // inject a fault into its solve (trial_hooks.h).
   const UpperLayerSolution& Plan(int t,
                                  const Eigen::Vector3d& measured_pose,
                                  const Eigen::Vector3d& measured_nu,
                                  UpperLayerSolver* solver,
-                                 const UpperObserver* observer,
-                                 InjectedFault inject = InjectedFault::kNone);
+                                 TrialHooks* hooks = nullptr);
   // Step 6: a message from links()[link] that arrives at t (nullopt: nothing
   // new arrived), verified against what the last accepted message predicted
   // for the message's sent_step (t without latency). Returns the residual it
@@ -121,12 +118,12 @@ class VesselController {
   void SwitchIfNeeded(int t, EventLog* events);
   // Step 7: problem P_i for lower period q of step t from the velocity the
   // lower layer measures; the thrust to apply is solution.first_input().
+  // `hooks` as in Plan.
   const LowerLayerSolution& Control(int t,
                                     int q,
                                     const Eigen::Vector3d& measured_nu,
                                     LowerLayerSolver* solver,
-                                    const LowerObserver* observer,
-                                    InjectedFault inject = InjectedFault::kNone);
+                                    TrialHooks* hooks = nullptr);
 
   int index() const { return index_; }
   const Message& outbox() const { return outbox_; }

@@ -18,45 +18,10 @@
 
 #include <Eigen/Core>
 
-#include "usvdmpc/model/solve_status.h"
+#include "usvdmpc/layers/layer_types.h"
 #include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {
-
-struct LowerLayerOptions {
-  double dt_s = 2.0;  // lower-layer period h
-  int prediction_substeps = 1;  // RK4 steps per lower period in the prediction
-  int np = 5;
-  int nc = 4;
-  Eigen::Vector3d Q = Eigen::Vector3d::Ones();
-  Eigen::Vector2d R = Eigen::Vector2d::Ones();
-  Eigen::Vector2d input_min = Eigen::Vector2d::Constant(-1.0);
-  Eigen::Vector2d input_max = Eigen::Vector2d::Constant(1.0);
-  double function_tolerance = 1e-8;
-  int max_iterations = 100;
-  SolverBackend solver = SolverBackend::kCeres;  // scenario lower.solver
-};
-
-// The data of problem P_i at one step: the velocity reference handed down by
-// the upper layer (nothing else crosses the seam between the layers).
-struct LowerLayerProblem {
-  Eigen::Vector3d nu0 = Eigen::Vector3d::Zero();
-  std::vector<Eigen::Vector3d> nu_ref;  // size Np + 1, entry 0 unused
-  Eigen::Vector2d tau_eq = Eigen::Vector2d::Zero();
-  Eigen::Vector3d tau_d = Eigen::Vector3d::Zero();  // known body-frame disturbance
-  std::vector<Eigen::Vector2d> warm_start;          // N_c inputs
-};
-
-struct LowerLayerSolution {
-  std::vector<Eigen::Vector2d> inputs;        // N_c decision inputs
-  std::vector<Eigen::Vector3d> trajectory;    // nu*(k|t), k = 0..Np
-  SolveStatus status = SolveStatus::kFailure;
-  int iterations = 0;
-  double cost = 0.0;
-  double solve_us = 0.0;
-  bool fallback = false;  // as UpperLayerSolution::fallback
-  const Eigen::Vector2d& first_input() const { return inputs.front(); }
-};
 
 void LowerRollout(const VesselModel& model,
                   const LowerLayerOptions& options,
@@ -74,8 +39,14 @@ double LowerCost(const VesselModel& model,
 // Residuals of the Ceres problem P_i.
 int LowerResidualCount(int np, int nc);
 
+namespace internal {
+struct SolveInjection;  // src/layers/solve_injection.h (trials and tests)
+}
+
 class LowerLayerSolver {
  public:
+  // Throws std::invalid_argument when !options.IsValid or the model is not
+  // finalized (VesselModel::Finalize: M_inv finite and not zero).
   LowerLayerSolver(const VesselModel& model, const LowerLayerOptions& options);
   ~LowerLayerSolver();
   LowerLayerSolver(const LowerLayerSolver&) = delete;
@@ -85,11 +56,15 @@ class LowerLayerSolver {
   const VesselModel& model() const { return model_; }
 
   // As UpperLayerSolver::Solve: a failure falls back on the warm start.
-  void Solve(const LowerLayerProblem& problem,
-             LowerLayerSolution* solution,
-             InjectedFault inject = InjectedFault::kNone);
+  void Solve(const LowerLayerProblem& problem, LowerLayerSolution* solution);
 
  private:
+  friend struct internal::SolveInjection;
+  // As UpperLayerSolver::SolveInjected.
+  void SolveInjected(const LowerLayerProblem& problem,
+                     LowerLayerSolution* solution,
+                     SolveFault fault);
+
   struct Impl;
   VesselModel model_;
   LowerLayerOptions options_;

@@ -1,9 +1,14 @@
 // Problem-specific dense reference solvers for both MPC layers.
 //
-// These are the floor the Ceres solvers are measured against in benchmarks and
-// the independent solve tests use to check Ceres' optimum. They share nothing
-// with the Ceres path: the residuals of SPEC §7 and §10 are written out here
-// again, with hand-derived analytic Jacobians.
+// A backend of either layer (SolverBackend::kReference, with Ceres as its
+// fallback), the floor the Ceres solvers are measured against in benchmarks
+// and the independent solve tests check Ceres' optimum with. They share the
+// prediction maps with the Ceres path (KinematicStep, model/kinematics.h;
+// VelocityDerivative, model/vessel.h) and the value types (layer_types.h),
+// nothing else: the residuals of SPEC §7 and §10 are written out here again,
+// with hand-derived analytic Jacobians, a deliberate cross-check of the Ceres
+// residuals. (src/layers/reference_dense.h holds the engine below,
+// reference_upper.cc and reference_lower.cc the two problems.)
 //
 // Algorithm (both layers): projected Gauss-Newton / Levenberg-Marquardt on the
 // box-constrained least-squares problem  min f(x) = |r(x)|^2, lo <= x <= hi,
@@ -25,12 +30,12 @@
 #pragma once
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
 
-#include "usvdmpc/layers/lower_layer.h"
-#include "usvdmpc/layers/upper_layer.h"
+#include "usvdmpc/layers/layer_types.h"
 #include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {
@@ -41,6 +46,10 @@ struct ReferenceSolverSettings {
   double relative_decrease_tolerance = 1e-12;
   // Stop when |projected gradient|_inf of f = |r|^2 falls below this.
   double projected_gradient_tolerance = 1e-10;
+
+  // max_iterations >= 0, the tolerances finite and >= 0 (as
+  // UpperLayerOptions::IsValid).
+  bool IsValid(std::string* error) const;
 };
 
 // ---------------------------------------------------------------------------
@@ -88,6 +97,7 @@ Eigen::VectorXd UpperProjectedGradient(const UpperLayerOptions& options,
 
 class UpperReferenceSolver {
  public:
+  // Throws std::invalid_argument when !options.IsValid or !settings.IsValid.
   explicit UpperReferenceSolver(const UpperLayerOptions& options,
                                 const ReferenceSolverSettings& settings =
                                     ReferenceSolverSettings());
@@ -155,7 +165,8 @@ Eigen::Matrix3d CoriolisAndDampingJacobian(const VesselModel& model,
                                            const Eigen::Vector3d& nu);
 
 // Predicts one RK4 step per lower period: options.prediction_substeps must be
-// 1 (the constructor throws std::invalid_argument otherwise).
+// 1. The constructor throws std::invalid_argument otherwise, and as
+// LowerLayerSolver's does (options, settings, model).
 class LowerReferenceSolver {
  public:
   LowerReferenceSolver(const VesselModel& model,

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "usvdmpc/model/path.h"
-#include "usvdmpc/model/solve_status.h"
+#include "usvdmpc/model/solver_backend.h"
 
 namespace usvdmpc {
 

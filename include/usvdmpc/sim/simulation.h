@@ -18,6 +18,7 @@
 #include <Eigen/Core>
 
 #include "usvdmpc/agent/events.h"
+#include "usvdmpc/agent/trial_hooks.h"
 #include "usvdmpc/layers/lower_layer.h"
 #include "usvdmpc/sim/metrics.h"
 #include "usvdmpc/model/scenario.h"
@@ -30,17 +31,10 @@ struct TrialOptions {
   uint64_t seed = 0;         // master seed (sweep) or the run's seed
   uint64_t trial_index = 0;  // trial k: its streams come from (seed, k) alone
   bool record_trace = true;  // per-step vessel records (usvdmpc run)
-  // Observers of each layer problem just before it is solved, called with the
-  // vessel (0-based) and the step; null (the default) costs one branch. The
-  // benchmarks record their instances with them (bench_instances.h).
-  const std::function<void(int, int, const UpperLayerProblem&)>* observe_upper = nullptr;
-  const std::function<void(int, int, const LowerLayerProblem&)>* observe_lower = nullptr;
-  // Test-only fault injection: called before each layer solve with the
-  // vessel (0-based), the step and the layer; what it returns is injected
-  // into that solve (solve_status.h). The solver falls back on its warm
-  // start, the failure is counted and logged as a solver_failure event, and
-  // the trial carries on. Null (the default) costs one branch.
-  const std::function<InjectedFault(int, int, Layer)>* inject_solve = nullptr;
+  // Observers of each layer problem and faults injected into its solve
+  // (trial_hooks.h), not owned, called on the trial's thread in the order
+  // of its solves; null (the default) costs one branch per solve.
+  TrialHooks* hooks = nullptr;
 };
 
 struct ResidualRecord {
@@ -119,6 +113,8 @@ class TrialWorkspace {
 
 class FleetSimulation {
  public:
+  // Throws std::invalid_argument (from the layers' constructors) when the
+  // layer options the scenario gives are not valid (layer_types.h).
   FleetSimulation(const Scenario& scenario, const TrialOptions& options, TrialWorkspace* workspace);
   ~FleetSimulation();
   FleetSimulation(const FleetSimulation&) = delete;
