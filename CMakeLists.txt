@@ -92,6 +92,7 @@ set(USVDMPC_CORE_SOURCES
   src/sim/plant.cc
   src/sim/sensing.cc
   src/sim/simulation.cc
+  src/sim/trial_checks.cc
   src/io/run_output.cc
   src/io/scenario_io.cc
   src/mc/accumulator.cc

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "base/clock.h"
@@ -403,9 +405,21 @@ struct FleetSimulation::Impl {
   }
 };
 
+namespace {
+
+// `scenario`, or std::invalid_argument before anything is built from it.
+const Scenario& Runnable(const Scenario& scenario, const TrialWorkspace* workspace) {
+  std::string error;
+  if (!IsRunnable(scenario, &error)) throw std::invalid_argument(error);
+  if (workspace == nullptr) throw std::invalid_argument("FleetSimulation: workspace is null");
+  return scenario;
+}
+
+}  // namespace
+
 FleetSimulation::FleetSimulation(const Scenario& scenario, const TrialOptions& options,
                                  TrialWorkspace* workspace)
-    : impl_(std::make_unique<Impl>(scenario, options, workspace)) {}
+    : impl_(std::make_unique<Impl>(Runnable(scenario, workspace), options, workspace)) {}
 FleetSimulation::~FleetSimulation() = default;
 bool FleetSimulation::Step() { return impl_->Step(); }
 int FleetSimulation::step() const { return impl_->t; }

@@ -111,10 +111,18 @@ class TrialWorkspace {
   std::vector<std::unique_ptr<LowerLayerSolver>> lower_;
 };
 
+// Whether a trial can run `scenario`: false, with *error (if not null)
+// naming the first field that breaks a rule ("Scenario.faults[0].agent = 7:
+// must be a vessel id in 1..6"), when sizes, ids or steps would take the
+// trial out of range. The scenario reader refuses all of these first, with
+// the file and path; this is for a Scenario built in code.
+bool IsRunnable(const Scenario& scenario, std::string* error);
+
 class FleetSimulation {
  public:
-  // Throws std::invalid_argument (from the layers' constructors) when the
-  // layer options the scenario gives are not valid (layer_types.h).
+  // Throws std::invalid_argument when !IsRunnable(scenario) or workspace is
+  // null, and (from the layers' constructors) when the layer options the
+  // scenario gives are not valid (layer_types.h).
   FleetSimulation(const Scenario& scenario, const TrialOptions& options, TrialWorkspace* workspace);
   ~FleetSimulation();
   FleetSimulation(const FleetSimulation&) = delete;
@@ -133,7 +141,7 @@ class FleetSimulation {
   std::unique_ptr<Impl> impl_;
 };
 
-// Runs a whole trial.
+// Runs a whole trial (throws as FleetSimulation's constructor).
 TrialResult RunTrial(const Scenario& scenario, const TrialOptions& options,
                      TrialWorkspace* workspace);
 
