@@ -32,7 +32,11 @@ cmake -S "$src/tests/consumer" -B "$tmp/build" -G Ninja -DCMAKE_BUILD_TYPE=Relea
   > "$tmp/configure.log" || { cat "$tmp/configure.log"; exit 1; }
 grep "consumer: found usvdmpc" "$tmp/configure.log"
 cmake --build "$tmp/build" > "$tmp/build.log" || { cat "$tmp/build.log"; exit 1; }
-"$tmp/build/consumer" "$src/experiments/paper.json"
+"$tmp/build/consumer" "$src/experiments/paper.json" | tee "$tmp/consumer.log"
+# Six bad upper-layer horizons (nc 0, 21, 25, -1; np < nc; np 0), each
+# refused with std::invalid_argument naming the field.
+rejected=$(grep -c '^consumer: rejected np=.* UpperLayerOptions\.n[pc] = ' "$tmp/consumer.log" || true)
+[[ $rejected == 6 ]] || { echo "FAIL: $rejected of 6 bad horizons refused"; exit 1; }
 # A version the installed package does not satisfy is refused.
 mkdir "$tmp/too_new"
 sed 's/usvdmpc 0.1 REQUIRED/usvdmpc 9.0 REQUIRED/' "$src/tests/consumer/CMakeLists.txt" \
