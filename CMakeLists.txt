@@ -78,8 +78,10 @@ set(USVDMPC_CORE_SOURCES
   src/model/scenario.cc
   src/model/vessel.cc
   src/layers/layer_common.cc
+  src/layers/layer_types.cc
   src/layers/lower_layer.cc
-  src/layers/reference_solver.cc
+  src/layers/reference_lower.cc
+  src/layers/reference_upper.cc
   src/layers/upper_layer.cc
   src/net/network.cc
   src/net/topology.cc
@@ -90,6 +92,7 @@ set(USVDMPC_CORE_SOURCES
   src/sim/plant.cc
   src/sim/sensing.cc
   src/sim/simulation.cc
+  src/sim/trial_checks.cc
   src/io/run_output.cc
   src/io/scenario_io.cc
   src/mc/accumulator.cc

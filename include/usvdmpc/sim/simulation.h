@@ -22,6 +22,7 @@
 #include <Eigen/Core>
 
 #include "usvdmpc/agent/events.h"
+#include "usvdmpc/agent/trial_hooks.h"
 #include "usvdmpc/layers/lower_layer.h"
 #include "usvdmpc/sim/metrics.h"
 #include "usvdmpc/model/scenario.h"
@@ -34,17 +35,10 @@ struct TrialOptions {
   uint64_t seed = 0;         // master seed (sweep) or the run's seed
   uint64_t trial_index = 0;  // trial k: its streams come from (seed, k) alone
   bool record_trace = true;  // per-step vessel records (usvdmpc run)
-  // Observers of each layer problem just before it is solved, called with the
-  // vessel (0-based) and the step; null (the default) costs one branch. The
-  // benchmarks record their instances with them (bench_instances.h).
-  const std::function<void(int, int, const UpperLayerProblem&)>* observe_upper = nullptr;
-  const std::function<void(int, int, const LowerLayerProblem&)>* observe_lower = nullptr;
-  // Test-only fault injection: called before each layer solve with the
-  // vessel (0-based), the step and the layer; what it returns is injected
-  // into that solve (solve_status.h). The solver falls back on its warm
-  // start, the failure is counted and logged as a solver_failure event, and
-  // the trial carries on. Null (the default) costs one branch.
-  const std::function<InjectedFault(int, int, Layer)>* inject_solve = nullptr;
+  // Observers of each layer problem and faults injected into its solve
+  // (trial_hooks.h), not owned, called on the trial's thread in the order
+  // of its solves; null (the default) costs one branch per solve.
+  TrialHooks* hooks = nullptr;
 };
 
 struct ResidualRecord {
@@ -124,8 +118,18 @@ class TrialWorkspace {
   std::vector<std::unique_ptr<LowerLayerSolver>> lower_;
 };
 
+// Whether a trial can run `scenario`: false, with *error (if not null)
+// naming the first field that breaks a rule ("Scenario.faults[0].agent = 7:
+// must be a vessel id in 1..6"), when sizes, ids or steps would take the
+// trial out of range. The scenario reader refuses all of these first, with
+// the file and path; this is for a Scenario built in code.
+bool IsRunnable(const Scenario& scenario, std::string* error);
+
 class FleetSimulation {
  public:
+  // Throws std::invalid_argument when !IsRunnable(scenario) or workspace is
+  // null, and (from the layers' constructors) when the layer options the
+  // scenario gives are not valid (layer_types.h).
   FleetSimulation(const Scenario& scenario, const TrialOptions& options, TrialWorkspace* workspace);
   ~FleetSimulation();
   FleetSimulation(const FleetSimulation&) = delete;
@@ -144,7 +148,7 @@ class FleetSimulation {
   std::unique_ptr<Impl> impl_;
 };
 
-// Runs a whole trial.
+// Runs a whole trial (throws as FleetSimulation's constructor).
 TrialResult RunTrial(const Scenario& scenario, const TrialOptions& options,
                      TrialWorkspace* workspace);
 
