@@ -73,6 +73,9 @@ set(USVDMPC_LAYERS base model layers net agent sim io mc search mpi)
 set(USVDMPC_CORE_SOURCES
   src/base/build_info.cc
   ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc
+  src/base/errors.cc
+  src/base/files.cc
+  src/base/json.cc
   src/model/formation.cc
   src/model/path.cc
   src/model/scenario.cc

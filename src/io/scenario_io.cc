@@ -1,24 +1,13 @@
 #include "usvdmpc/io/scenario_io.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <array>
 #include <cctype>
-#include <cerrno>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <cstring>
-#include <filesystem>
-#include <fstream>
-#include <functional>
 #include <initializer_list>
-#include <iterator>
 #include <limits>
-#include <optional>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -26,6 +15,7 @@
 #include <utility>
 #include <vector>
 
+#include "base/json_detail.h"
 #include "usvdmpc/model/formation.h"
 #include "usvdmpc/net/topology.h"
 #include "usvdmpc/model/vessel.h"
@@ -33,29 +23,17 @@
 namespace usvdmpc {
 
 using nlohmann::json;
+using internal::Child;
+using internal::Element;
+using internal::ErrorLocator;
+using internal::TooDeepAt;
+using internal::TooDeepMessage;
 
 namespace {
 
 // Largest list index a path may name (faults[k] and friends); a typo such as
 // faults[100000000] would otherwise allocate that many elements.
 constexpr std::size_t kMaxPathIndex = 9999;
-
-// A message names a file, a path and what is wrong, each cut to a length
-// that a terminal shows: a 200 KB key or value is not echoed back whole.
-std::string FormatWhat(const std::string& file,
-                       const std::string& json_path,
-                       const std::string& message) {
-  const std::string f = ElideForMessage(file, 300), m = ElideForMessage(message, 600);
-  return json_path.empty() ? f + ": " + m : f + ": " + ElideForMessage(json_path, 160) + ": " + m;
-}
-
-std::string Child(const std::string& path, const std::string& key) {
-  return path.empty() ? key : path + "." + key;
-}
-
-std::string Element(const std::string& path, std::size_t index) {
-  return path + "[" + std::to_string(index) + "]";
-}
 
 // A short rendering of a value for messages: `string "ten"`, `2.5`, `a list`.
 std::string Describe(const json& v) {
@@ -1469,216 +1447,7 @@ json UniformVelocities(const json& doc) {
   return list;
 }
 
-// Tracks object keys while parsing, so that a duplicated key (which the
-// parser would silently resolve to its last value) is reported with its path.
-class DuplicateKeyFinder {
- public:
-  template <typename BasicJson>
-  bool operator()(int /*depth*/, json::parse_event_t event, BasicJson& parsed) {
-    switch (event) {
-      case json::parse_event_t::object_start:
-        EnterValue();
-        frames_.push_back(Frame{true, {}, {}, 0});
-        break;
-      case json::parse_event_t::array_start:
-        EnterValue();
-        frames_.push_back(Frame{false, {}, {}, 0});
-        break;
-      case json::parse_event_t::object_end:
-      case json::parse_event_t::array_end:
-        if (!frames_.empty()) frames_.pop_back();
-        break;
-      case json::parse_event_t::key: {
-        Frame& frame = frames_.back();
-        frame.key = parsed.template get<std::string>();
-        if (!frame.keys.insert(frame.key).second && duplicate_.empty()) {
-          duplicate_ = CurrentPath();
-        }
-        break;
-      }
-      case json::parse_event_t::value:
-        EnterValue();
-        break;
-    }
-    return true;
-  }
-
-  // Path of the first duplicated key, or "".
-  const std::string& duplicate() const { return duplicate_; }
-
- private:
-  struct Frame {
-    bool is_object;
-    std::string key;
-    std::set<std::string> keys;
-    std::size_t count;  // elements seen so far in a list
-  };
-
-  void EnterValue() {
-    if (!frames_.empty() && !frames_.back().is_object) ++frames_.back().count;
-  }
-
-  std::string CurrentPath() const {
-    std::string path;
-    for (const Frame& frame : frames_) {
-      path = frame.is_object ? Child(path, frame.key) : Element(path, frame.count - 1);
-    }
-    return path;
-  }
-
-  std::vector<Frame> frames_;
-  std::string duplicate_;
-};
-
-// Line (1-based) of byte `offset` (0-based) of `text`.
-std::size_t LineOf(const std::string& text, std::size_t offset) {
-  const auto end = text.begin() + static_cast<std::ptrdiff_t>(std::min(offset, text.size()));
-  return 1 + static_cast<std::size_t>(std::count(text.begin(), end, '\n'));
-}
-
-std::string Where(const std::string& text, std::size_t offset) {
-  return "line " + std::to_string(LineOf(text, offset)) + ", byte " + std::to_string(offset + 1);
-}
-
-// The byte (0-based) where lists and objects first nest deeper than
-// kMaxJsonDepth, or npos. Brackets inside strings do not count. It runs
-// before the parser, so that nothing is built from such a text.
-std::size_t TooDeepAt(const std::string& text) {
-  int depth = 0;
-  bool in_string = false, escaped = false;
-  for (std::size_t i = 0; i < text.size(); ++i) {
-    const char c = text[i];
-    if (in_string) {
-      if (escaped) {
-        escaped = false;
-      } else if (c == '\\') {
-        escaped = true;
-      } else if (c == '"') {
-        in_string = false;
-      }
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '[' || c == '{') {
-      if (++depth > kMaxJsonDepth) return i;
-    } else if ((c == ']' || c == '}') && depth > 0) {
-      --depth;
-    }
-  }
-  return std::string::npos;
-}
-
-std::string TooDeepMessage(const std::string& text, std::size_t at) {
-  return "lists and objects nested deeper than " + std::to_string(kMaxJsonDepth) + " levels (" +
-         Where(text, at) + ")";
-}
-
-// A SAX reader that only locates the first error: nlohmann reports a number
-// literal beyond double's range (1e999) as out_of_range.406, which carries
-// neither the position nor the JSON path; this pass finds both.
-class ErrorLocator : public nlohmann::json_sax<json> {
- public:
-  bool null() override { return Value(); }
-  bool boolean(bool) override { return Value(); }
-  bool number_integer(number_integer_t) override { return Value(); }
-  bool number_unsigned(number_unsigned_t) override { return Value(); }
-  bool number_float(number_float_t, const string_t&) override { return Value(); }
-  bool string(string_t&) override { return Value(); }
-  bool binary(binary_t&) override { return Value(); }
-  bool start_object(std::size_t) override {
-    Value();
-    frames_.push_back({true, {}, 0});
-    return true;
-  }
-  bool key(string_t& k) override {
-    frames_.back().key = k;
-    return true;
-  }
-  bool end_object() override {
-    frames_.pop_back();
-    return true;
-  }
-  bool start_array(std::size_t) override {
-    Value();
-    frames_.push_back({false, {}, 0});
-    return true;
-  }
-  bool end_array() override {
-    frames_.pop_back();
-    return true;
-  }
-  bool parse_error(std::size_t position,
-                   const std::string& last_token,
-                   const nlohmann::detail::exception& e) override {
-    found = true;
-    overflow = e.id == 406;
-    // `position` counts the characters read, the token's included: the
-    // byte reported is the token's first.
-    byte = position > last_token.size() ? position - last_token.size() : 0;
-    token = last_token;
-    // The value being read when the error came: its key, or the index after
-    // the last element counted.
-    for (std::size_t i = 0; i < frames_.size(); ++i) {
-      const Frame& f = frames_[i];
-      const bool innermost = i + 1 == frames_.size();
-      path = f.is_object ? Child(path, f.key) : Element(path, innermost ? f.count : f.count - 1);
-    }
-    return false;
-  }
-
-  bool found = false, overflow = false;
-  std::size_t byte = 0;
-  std::string token, path;
-
- private:
-  struct Frame {
-    bool is_object;
-    std::string key;
-    std::size_t count;
-  };
-  bool Value() {
-    if (!frames_.empty() && !frames_.back().is_object) ++frames_.back().count;
-    return true;
-  }
-  std::vector<Frame> frames_;
-};
-
-template <typename BasicJson>
-BasicJson ParseStrictly(const std::string& text, const std::string& source) {
-  if (const std::size_t at = TooDeepAt(text); at != std::string::npos) {
-    throw InputError(source, "", TooDeepMessage(text, at));
-  }
-  DuplicateKeyFinder finder;
-  BasicJson doc;
-  try {
-    doc = BasicJson::parse(text, std::ref(finder));
-  } catch (const json::parse_error& e) {
-    // nlohmann's message already names line and column; drop its
-    // "[json.exception.parse_error.101] " prefix.
-    std::string what = e.what();
-    const std::size_t bracket = what.find("] ");
-    if (bracket != std::string::npos) what = what.substr(bracket + 2);
-    throw InputError(source, "", "malformed JSON (byte " + std::to_string(e.byte) + "): " + what);
-  } catch (const json::exception& e) {
-    ErrorLocator locator;
-    json::sax_parse(text, &locator);
-    if (locator.overflow) {
-      throw InputError(source, locator.path,
-                       "the number " + ElideForMessage(locator.token, 40) +
-                           " is out of double's range (" + Where(text, locator.byte) + ")");
-    }
-    throw InputError(source, "", std::string("unreadable JSON: ") + e.what());
-  }
-  if (!finder.duplicate().empty()) throw InputError(source, finder.duplicate(), "duplicate key");
-  return doc;
-}
-
 }  // namespace
-
-InputError::InputError(std::string file, std::string json_path, const std::string& message)
-    : std::runtime_error(FormatWhat(file, json_path, message)),
-      file_(std::move(file)),
-      json_path_(std::move(json_path)),
-      message_(message) {}
 
 const json& ScenarioDefaults() {
   static const json defaults = [] {
@@ -1704,79 +1473,6 @@ const json& ScenarioDefaults() {
     return d;
   }();
   return defaults;
-}
-
-std::string ReadTextFile(const std::string& file) {
-  struct stat st;
-  if (::stat(file.c_str(), &st) == 0) {
-    // A directory opens on Linux, and reading it fails only later; a device
-    // (/dev/zero) may never end.
-    if (S_ISDIR(st.st_mode)) throw InputError(file, "", "cannot open file: it is a directory");
-    if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode)) {
-      throw InputError(file, "", "cannot read an input from a device");
-    }
-  }
-  std::ifstream in(file, std::ios::binary);
-  if (!in.is_open()) {
-    throw InputError(file, "", std::string("cannot open file: ") + std::strerror(errno));
-  }
-  std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-  if (in.bad()) throw InputError(file, "", "cannot read file");
-  return text;
-}
-
-json ParseJsonText(const std::string& text, const std::string& source) {
-  return ParseStrictly<json>(text, source);
-}
-
-nlohmann::ordered_json ParseOrderedJsonText(const std::string& text, const std::string& source) {
-  return ParseStrictly<nlohmann::ordered_json>(text, source);
-}
-
-json ReadJsonFile(const std::string& file) { return ParseJsonText(ReadTextFile(file), file); }
-
-bool IsValidUtf8(const std::string& text, std::size_t* bad_byte) {
-  const auto* p = reinterpret_cast<const unsigned char*>(text.data());
-  const std::size_t n = text.size();
-  std::size_t i = 0;
-  const auto bad = [&](std::size_t at) {
-    if (bad_byte) *bad_byte = at;
-    return false;
-  };
-  while (i < n) {
-    const unsigned char c = p[i];
-    std::size_t length = 0;
-    std::uint32_t code = 0, min = 0;
-    if (c < 0x80) {
-      ++i;
-      continue;
-    } else if ((c & 0xE0) == 0xC0) {
-      length = 2, code = c & 0x1F, min = 0x80;
-    } else if ((c & 0xF0) == 0xE0) {
-      length = 3, code = c & 0x0F, min = 0x800;
-    } else if ((c & 0xF8) == 0xF0) {
-      length = 4, code = c & 0x07, min = 0x10000;
-    } else {
-      return bad(i);
-    }
-    if (i + length > n) return bad(i);
-    for (std::size_t k = 1; k < length; ++k) {
-      if ((p[i + k] & 0xC0) != 0x80) return bad(i);
-      code = (code << 6) | (p[i + k] & 0x3F);
-    }
-    // Overlong forms, UTF-16 surrogates and code points beyond U+10FFFF.
-    if (code < min || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return bad(i);
-    i += length;
-  }
-  return true;
-}
-
-std::string ElideForMessage(const std::string& text, std::size_t max_bytes) {
-  if (text.size() <= max_bytes) return text;
-  std::size_t cut = max_bytes;
-  // Not inside a UTF-8 sequence.
-  while (cut > 0 && (static_cast<unsigned char>(text[cut]) & 0xC0) == 0x80) --cut;
-  return text.substr(0, cut) + "...(" + std::to_string(text.size() - cut) + " more bytes)";
 }
 
 Scenario ScenarioFromJson(const json& doc, const std::string& source) {
@@ -2129,120 +1825,6 @@ Scenario LoadScenario(const std::string& file, const std::vector<std::string>& s
     SetScenarioPath(&doc, path, value, "--set");
   }
   return ScenarioFromJson(doc, file);
-}
-
-namespace {
-
-// The identity of an existing file, or nothing.
-std::optional<std::pair<dev_t, ino_t>> FileId(const std::string& path) {
-  struct stat st;
-  if (::stat(path.c_str(), &st) != 0) return std::nullopt;
-  return std::pair{st.st_dev, st.st_ino};
-}
-
-// An existing path that is not a regular file (directory, device, fifo,
-// socket), described; "" otherwise.
-std::string NotRegular(const std::string& path) {
-  struct stat st;
-  if (::stat(path.c_str(), &st) != 0) return "";
-  if (S_ISREG(st.st_mode)) return "";
-  if (S_ISDIR(st.st_mode)) return "it is a directory";
-  if (S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode)) return "it is a device";
-  return "it is not a regular file";
-}
-
-}  // namespace
-
-void CheckOutputFiles(const std::vector<std::string>& outputs,
-                      const std::vector<std::string>& inputs) {
-  namespace fs = std::filesystem;
-  std::vector<std::pair<std::string, std::string>> seen;  // output, its normal path
-  for (const std::string& out : outputs) {
-    if (out.empty() || out == "-") continue;
-    const std::string why = NotRegular(out);
-    if (!why.empty()) throw InputError(out, "", "cannot write an output here: " + why);
-    std::error_code ec;
-    const fs::path absolute = fs::absolute(out, ec);
-    const fs::path dir = absolute.parent_path();
-    if (!fs::is_directory(dir, ec)) {
-      throw InputError(out, "", "cannot write an output here: no such directory " + dir.string());
-    }
-    // access() says yes to root on a read-only file system (/proc): create
-    // and remove a probe file, which is what the write will need.
-    const fs::path probe = dir / (".usvdmpc-probe-" + std::to_string(::getpid()));
-    const int fd = ::open(probe.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0600);
-    if (fd < 0) {
-      throw InputError(out, "", "cannot write an output here: " + dir.string() + ": " +
-                                    std::strerror(errno));
-    }
-    ::close(fd);
-    ::unlink(probe.c_str());
-    if (fs::exists(absolute, ec) && ::access(absolute.c_str(), W_OK) != 0) {
-      throw InputError(out, "", std::string("cannot write an output here: ") + std::strerror(errno));
-    }
-    const std::string normal = fs::weakly_canonical(absolute, ec).string();
-    const auto id = FileId(out);
-    for (const std::string& in : inputs) {
-      if (in.empty() || in == "-") continue;
-      const auto in_id = FileId(in);
-      const bool same = (id && in_id && *id == *in_id) ||
-                        fs::weakly_canonical(fs::absolute(in, ec), ec).string() == normal;
-      if (same) throw InputError(out, "", "is also an input (" + in + "): it would be overwritten");
-    }
-    for (const auto& [other, other_normal] : seen) {
-      if (other_normal == normal || (id && FileId(other) == id)) {
-        throw InputError(out, "", "is also given as another output (" + other + ")");
-      }
-    }
-    seen.emplace_back(out, normal);
-  }
-}
-
-void WriteFileAtomically(const std::string& file,
-                         const std::function<void(std::ostream&)>& write) {
-  // Only ever a regular file the tool creates or replaces.
-  if (const std::string why = NotRegular(file); !why.empty()) {
-    throw std::runtime_error("cannot write " + file + ": " + why);
-  }
-  const std::string temp = file + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
-    if (!out.is_open()) {
-      throw std::runtime_error("cannot write " + temp + ": " + std::strerror(errno));
-    }
-    try {
-      write(out);
-    } catch (const std::exception& e) {
-      out.close();
-      std::remove(temp.c_str());
-      throw std::runtime_error("cannot write " + file + ": " + e.what());
-    }
-    out.flush();
-    out.close();
-    if (out.fail()) {
-      std::remove(temp.c_str());
-      throw std::runtime_error("cannot write " + temp + " (disk full?)");
-    }
-  }
-  if (std::rename(temp.c_str(), file.c_str()) != 0) {
-    const std::string reason = std::strerror(errno);
-    std::remove(temp.c_str());
-    throw std::runtime_error("cannot rename " + temp + " to " + file + ": " + reason);
-  }
-}
-
-void WriteJsonAtomically(const std::string& file, const json& doc, int indent) {
-  std::string text;
-  try {
-    // Serialize first: invalid UTF-8 in a string throws here, before any file
-    // exists.
-    text = doc.dump(indent) + "\n";
-  } catch (const json::exception& e) {
-    throw std::runtime_error("cannot write " + file + ": " + e.what());
-  }
-  WriteFileAtomically(file, [&](std::ostream& out) {
-    out.write(text.data(), static_cast<std::streamsize>(text.size()));
-  });
 }
 
 }  // namespace usvdmpc

@@ -14,6 +14,7 @@ find_package(nlohmann_json 3.9 REQUIRED)
 
 set(src ${USVDMPC_SOURCE_DIR}/src)
 add_executable(readers_fuzz readers_fuzz.cc
+  ${src}/base/errors.cc ${src}/base/files.cc ${src}/base/json.cc
   ${src}/io/scenario_io.cc ${src}/mc/sweep.cc ${src}/model/scenario.cc ${src}/net/topology.cc
   ${src}/model/vessel.cc ${src}/model/formation.cc ${src}/model/path.cc)
 target_compile_features(readers_fuzz PRIVATE cxx_std_20)

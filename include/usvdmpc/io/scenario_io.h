@@ -1,6 +1,7 @@
 // Scenario files (SPEC §15): loading, strict validation, overrides by path,
 // and the resolved JSON form. Every error is an InputError naming the file and
-// the JSON path (e.g. "faults[0].link").
+// the JSON path (e.g. "faults[0].link"). InputError, strict JSON reading and
+// atomic writes are base/'s (errors.h, json.h, files.h), included here.
 #pragma once
 
 #include <array>
@@ -14,22 +15,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include "usvdmpc/base/errors.h"
+#include "usvdmpc/base/files.h"
+#include "usvdmpc/base/json.h"
 #include "usvdmpc/layers/limits.h"
 #include "usvdmpc/model/scenario.h"
 
 namespace usvdmpc {
-
-// Bad input: the CLI maps it to exit status 2.
-class InputError : public std::runtime_error {
- public:
-  InputError(std::string file, std::string json_path, const std::string& message);
-  const std::string& file() const { return file_; }
-  const std::string& json_path() const { return json_path_; }
-  const std::string& message() const { return message_; }
-
- private:
-  std::string file_, json_path_, message_;
-};
 
 // Limits of a scenario: ranges a user means, so that a mistyped file is bad
 // input, named with its cap, rather than hours of work or gigabytes of
@@ -57,38 +49,6 @@ inline constexpr double kMaxTrialWork = 1e10;
 // lower.np and lower.nc are null: derived). It doubles as the schema that
 // paths are checked against.
 const nlohmann::json& ScenarioDefaults();
-
-// The deepest nesting of lists and objects a document may have. The deepest
-// document the tool reads (a summary's cell state, a sweep grid of fault
-// lists) goes about 8 levels down; nlohmann copies, compares and writes
-// documents recursively, so a file nested 150,000 levels deep would overflow
-// the stack wherever it is copied: it is refused when it is parsed.
-inline constexpr int kMaxJsonDepth = 64;
-
-// Parses JSON text strictly: malformed JSON, a number literal out of
-// double's range (1e999), nesting deeper than kMaxJsonDepth and a duplicated
-// key are InputErrors naming `source`, with the line and byte where the text
-// is malformed or the JSON path of the number or key.
-nlohmann::json ParseJsonText(const std::string& text, const std::string& source);
-// The same, keeping the keys in the text's order (sweep files).
-nlohmann::ordered_json ParseOrderedJsonText(const std::string& text, const std::string& source);
-
-// Reads and parses a JSON file (ParseJsonText); a missing file, a directory
-// or malformed JSON is an InputError (the path is "" for a whole-document
-// problem).
-nlohmann::json ReadJsonFile(const std::string& file);
-
-// The bytes of a file; InputError when it is missing, a directory or
-// unreadable.
-std::string ReadTextFile(const std::string& file);
-
-// True when `text` is valid UTF-8 (JSON strings must be); otherwise sets
-// *bad_byte (0-based) to the first byte that is not.
-bool IsValidUtf8(const std::string& text, std::size_t* bad_byte = nullptr);
-
-// `text` cut to at most about `max_bytes` for a message: the start, "...",
-// and how many bytes were left out (a 200 KB key is not echoed back whole).
-std::string ElideForMessage(const std::string& text, std::size_t max_bytes = 120);
 
 // Validates a scenario document (every key optional, unknown keys rejected,
 // types and ranges checked, topology connectivity and fault targets checked)
@@ -125,27 +85,10 @@ void SetScenarioPath(nlohmann::json* doc,
 // parses (numbers, true/false/null, lists, objects, quoted strings) and is
 // taken as a bare string otherwise ("algorithm=decentralized"). An argument
 // that is not valid UTF-8, a number out of double's range and a value nested
-// deeper than kMaxJsonDepth are InputErrors.
+// deeper than kMaxJsonDepth (base/json.h) are InputErrors.
 std::pair<std::string, nlohmann::json> ParseSetArgument(const std::string& arg);
 
 // Loads a scenario file and applies overrides in order.
 Scenario LoadScenario(const std::string& file, const std::vector<std::string>& sets = {});
-
-// Checks output files before any work (SPEC §14): each must be "-" (standard
-// output, where allowed) or a path whose folder exists and is writable, that
-// is not a directory, a device or any other existing non-regular file, not
-// the same file (device and inode, or the same path) as any input, and not
-// the same as another output. Throws InputError naming the output.
-void CheckOutputFiles(const std::vector<std::string>& outputs,
-                      const std::vector<std::string>& inputs);
-
-// Writes a JSON document atomically: a temporary file beside the target, then
-// rename. On failure nothing is left behind and std::runtime_error is thrown.
-void WriteJsonAtomically(const std::string& file, const nlohmann::json& doc, int indent = 1);
-
-// The same for any content: `write` streams it into the temporary file; an
-// exception from it, a failed stream or a failed rename leaves nothing behind.
-void WriteFileAtomically(const std::string& file,
-                         const std::function<void(std::ostream&)>& write);
 
 }  // namespace usvdmpc
