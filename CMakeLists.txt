@@ -94,7 +94,14 @@ set(USVDMPC_CORE_SOURCES
   src/sim/sensing.cc
   src/sim/simulation.cc
   src/io/run_output.cc
-  src/io/scenario_io.cc
+  src/io/reader_conditions.cc
+  src/io/reader_formation.cc
+  src/io/reader_layers.cc
+  src/io/reader_network.cc
+  src/io/reader_vessels.cc
+  src/io/scenario_paths.cc
+  src/io/scenario_reader.cc
+  src/io/scenario_writer.cc
   src/mc/accumulator.cc
   src/mc/progress.cc
   src/mc/statistics.cc

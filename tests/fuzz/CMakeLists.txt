@@ -15,8 +15,12 @@ find_package(nlohmann_json 3.9 REQUIRED)
 set(src ${USVDMPC_SOURCE_DIR}/src)
 add_executable(readers_fuzz readers_fuzz.cc
   ${src}/base/errors.cc ${src}/base/files.cc ${src}/base/json.cc
-  ${src}/io/scenario_io.cc ${src}/mc/sweep.cc ${src}/model/scenario.cc ${src}/net/topology.cc
-  ${src}/model/vessel.cc ${src}/model/formation.cc ${src}/model/path.cc)
+  ${src}/model/scenario.cc ${src}/model/vessel.cc ${src}/model/formation.cc ${src}/model/path.cc
+  ${src}/net/topology.cc
+  ${src}/io/scenario_reader.cc ${src}/io/reader_conditions.cc ${src}/io/reader_formation.cc
+  ${src}/io/reader_layers.cc ${src}/io/reader_network.cc ${src}/io/reader_vessels.cc
+  ${src}/io/scenario_paths.cc ${src}/io/scenario_writer.cc
+  ${src}/mc/sweep.cc)
 target_compile_features(readers_fuzz PRIVATE cxx_std_20)
 target_include_directories(readers_fuzz PRIVATE ${USVDMPC_SOURCE_DIR}/include ${src})
 target_link_libraries(readers_fuzz PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json)
