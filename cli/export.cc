@@ -4,7 +4,9 @@
 #include <iostream>
 
 #include "common.h"
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/base/errors.h"
+#include "usvdmpc/base/files.h"
+#include "usvdmpc/base/json.h"
 #include "mc/table_export.h"
 #include "mc/trials_file.h"
 

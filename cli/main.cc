@@ -9,7 +9,7 @@
 #include <glog/logging.h>
 
 #include "common.h"
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/base/errors.h"
 
 namespace {
 

@@ -4,7 +4,8 @@
 #include <iostream>
 
 #include "common.h"
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/base/files.h"
+#include "usvdmpc/base/json.h"
 #include "usvdmpc/mc/summary.h"
 #include "mc/trials_file.h"
 

@@ -5,7 +5,8 @@
 #include <iostream>
 
 #include "common.h"
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/base/errors.h"
+#include "usvdmpc/base/files.h"
 #include "usvdmpc/mc/summary.h"
 #include "usvdmpc/mc/sweep.h"
 #include "usvdmpc/mpi/sweep_mpi.h"

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <limits>
 
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/base/errors.h"
 
 namespace usvdmpc {
 

@@ -10,7 +10,8 @@
 #include "usvdmpc/base/build_info.h"
 #include "usvdmpc/agent/detector.h"
 #include "usvdmpc/io/run_output.h"
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/base/errors.h"
+#include "usvdmpc/io/scenario_paths.h"
 #include "usvdmpc/model/vessel.h"
 
 namespace usvdmpc {

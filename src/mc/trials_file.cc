@@ -10,7 +10,9 @@
 
 #include <unistd.h>
 
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/base/errors.h"
+#include "usvdmpc/base/files.h"
+#include "usvdmpc/base/json.h"
 
 namespace usvdmpc {
 
