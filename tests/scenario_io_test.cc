@@ -515,6 +515,16 @@ TEST(ScenarioPathTest, InvalidPaths) {
   }
 }
 
+// topology.backups is keyed by receiver id, up to the fleet's cap of
+// model/limits.h and not beyond.
+TEST(ScenarioPathTest, ReceiverKeysReachTheFleetCap) {
+  std::string why;
+  EXPECT_TRUE(IsValidScenarioPath("topology.backups." + std::to_string(kMaxVessels), &why))
+      << why;
+  EXPECT_FALSE(IsValidScenarioPath("topology.backups." + std::to_string(kMaxVessels + 1), &why));
+  EXPECT_TRUE(HasSubstr(why, "is keyed by receiver id"));
+}
+
 TEST(SetScenarioPathTest, SetsALeafCreatingTheObject) {
   json doc = json::object();
   SetScenarioPath(&doc, "pv.sigma", 0.2, "test");

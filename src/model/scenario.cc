@@ -2,7 +2,7 @@
 
 namespace usvdmpc {
 
-// The strings below are the spellings of SPEC §15; scenario_io.cc parses enums
+// The strings below are the spellings of SPEC §15; the scenario reader (src/io/) parses enums
 // by comparing against them, so they are the single source of truth.
 
 const char* ToString(PlantMode p) {
