@@ -73,6 +73,9 @@ set(USVDMPC_LAYERS base model layers net agent sim io mc search mpi)
 set(USVDMPC_CORE_SOURCES
   src/base/build_info.cc
   ${CMAKE_CURRENT_BINARY_DIR}/build_info.cc
+  src/base/errors.cc
+  src/base/files.cc
+  src/base/json.cc
   src/model/formation.cc
   src/model/path.cc
   src/model/scenario.cc
@@ -94,7 +97,14 @@ set(USVDMPC_CORE_SOURCES
   src/sim/simulation.cc
   src/sim/trial_checks.cc
   src/io/run_output.cc
-  src/io/scenario_io.cc
+  src/io/reader_conditions.cc
+  src/io/reader_formation.cc
+  src/io/reader_layers.cc
+  src/io/reader_network.cc
+  src/io/reader_vessels.cc
+  src/io/scenario_paths.cc
+  src/io/scenario_reader.cc
+  src/io/scenario_writer.cc
   src/mc/accumulator.cc
   src/mc/evaluator.cc
   src/mc/meta.cc

@@ -9,7 +9,8 @@
 
 #include "usvdmpc/agent/detector.h"
 #include "usvdmpc/io/run_output.h"
-#include "usvdmpc/io/scenario_io.h"
+#include "usvdmpc/base/errors.h"
+#include "usvdmpc/io/scenario_paths.h"
 #include "usvdmpc/mc/meta.h"
 #include "usvdmpc/model/vessel.h"
 
