@@ -27,16 +27,28 @@ fi
 "$prefix/bin/usvdmpc" validate "$src/experiments/paper.json"
 
 flags=${USVDMPC_CONSUMER_FLAGS:-}
+# With NLopt and MPI found, the optional targets are there too (configure only).
+cmake -S "$src/tests/consumer" -B "$tmp/build_all" -G Ninja -DCMAKE_PREFIX_PATH="$prefix" \
+  > "$tmp/configure_all.log" || { cat "$tmp/configure_all.log"; exit 1; }
+grep -q "consumer: usvdmpc::search available" "$tmp/configure_all.log" \
+  || { echo "FAIL: usvdmpc::search missing where NLopt is installed"; exit 1; }
+# The consumer itself is built as on a machine without NLopt or MPI: both
+# are hidden from find_package, and the core alone must configure and link.
 cmake -S "$src/tests/consumer" -B "$tmp/build" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$prefix" -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="$flags" \
+  -DCMAKE_DISABLE_FIND_PACKAGE_NLopt=TRUE -DCMAKE_DISABLE_FIND_PACKAGE_MPI=TRUE \
   > "$tmp/configure.log" || { cat "$tmp/configure.log"; exit 1; }
 grep "consumer: found usvdmpc" "$tmp/configure.log"
+grep -q "consumer: usvdmpc::search not available" "$tmp/configure.log" \
+  || { echo "FAIL: NLopt was not hidden from the consumer"; exit 1; }
 cmake --build "$tmp/build" > "$tmp/build.log" || { cat "$tmp/build.log"; exit 1; }
 "$tmp/build/consumer" "$src/experiments/paper.json" | tee "$tmp/consumer.log"
 # Six bad upper-layer horizons (nc 0, 21, 25, -1; np < nc; np 0), each
 # refused with std::invalid_argument naming the field.
 rejected=$(grep -c '^consumer: rejected np=.* UpperLayerOptions\.n[pc] = ' "$tmp/consumer.log" || true)
 [[ $rejected == 6 ]] || { echo "FAIL: $rejected of 6 bad horizons refused"; exit 1; }
+grep -q '^consumer: sweep of 2 cells, 6 of 6 trials completed' "$tmp/consumer.log" \
+  || { echo "FAIL: the consumer's sweep"; exit 1; }
 # A version the installed package does not satisfy is refused.
 mkdir "$tmp/too_new"
 sed 's/usvdmpc 0.1 REQUIRED/usvdmpc 9.0 REQUIRED/' "$src/tests/consumer/CMakeLists.txt" \

@@ -1,5 +1,7 @@
 // A user's program: loads a scenario, overrides it, runs one trial and
-// prints its metrics, through the installed headers and library only; and
+// prints its metrics, runs a small sweep over it and writes its summary,
+// through the installed headers and the core library only (no NLopt, no
+// MPI: tests/consumer_test.sh builds it with both hidden); and
 // builds upper-layer solvers from options the library must refuse (a
 // control horizon out of range, longer than the prediction, or no
 // prediction at all), each with std::invalid_argument and not a crash.
@@ -9,6 +11,9 @@
 
 #include "usvdmpc/io/scenario_io.h"
 #include "usvdmpc/layers/upper_layer.h"
+#include "usvdmpc/mc/summary.h"
+#include "usvdmpc/mc/sweep.h"
+#include "usvdmpc/mc/sweep_runner.h"
 #include "usvdmpc/sim/simulation.h"
 
 namespace {
@@ -37,6 +42,33 @@ int RefuseBadHorizons() {
   return accepted;
 }
 
+// A sweep of 2 cells x 3 trials over the scenario file, 10 steps a trial;
+// true when every trial completed and the summary has both cells.
+bool SmallSweep(const std::string& scenario_file) {
+  const nlohmann::ordered_json doc = {
+      {"name", "consumer_sweep"},
+      {"scenario", scenario_file},
+      {"seed", 7},
+      {"trials", 3},
+      {"grid", {{"steps", {10}}, {"pv.sigma", {0.3, 0.5}}}},
+  };
+  const usvdmpc::SweepSpec spec = usvdmpc::SweepFromJson(doc, "consumer_sweep", ".");
+  usvdmpc::SweepRunOptions options;
+  options.threads = 2;
+  const usvdmpc::SweepResult result = usvdmpc::RunSweep(spec, options);
+  usvdmpc::SweepRunInfo info;
+  info.threads = result.threads;
+  info.trials_run = usvdmpc::TotalTrials(spec);
+  const nlohmann::json summary =
+      usvdmpc::SweepSummaryJson(spec, result.accumulators, result.stopped_by_rule, info);
+  long long completed = 0;
+  for (const auto& cell : result.accumulators) completed += cell.trials();
+  std::printf("consumer: sweep of %zu cells, %lld of %lld trials completed, schema %s\n",
+              summary.at("cells").size(), completed, usvdmpc::TotalTrials(spec),
+              summary.at("schema").get<std::string>().c_str());
+  return summary.at("cells").size() == 2 && completed == 6;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -53,7 +85,8 @@ int main(int argc, char** argv) {
     std::printf("consumer: %d vessels, %d steps, final formation error %.3g, success %s\n",
                 scenario.num_vessels(), result.steps_run, result.metrics.final_formation_error,
                 result.metrics.success ? "true" : "false");
-    return result.steps_run == scenario.steps ? 0 : 1;
+    if (result.steps_run != scenario.steps) return 1;
+    return SmallSweep(argv[1]) ? 0 : 1;
   } catch (const usvdmpc::InputError& e) {
     std::fprintf(stderr, "consumer: %s\n", e.what());
     return 2;
