@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include "usvdmpc/io/scenario_io.h"
 
@@ -174,7 +175,7 @@ class StateReader {
         Fail(where + ".buckets", "buckets must be ascending non-negative integers");
       }
       if (counts.empty()) first = bucket;
-      if (bucket - first > 100000) Fail(where + ".buckets", "bucket out of range");
+      if (bucket - first > LogScale::kMaxBuckets) Fail(where + ".buckets", "bucket out of range");
       counts.resize(static_cast<size_t>(bucket - first) + 1, 0);
       counts.back() = pair[1].get<uint64_t>();
       previous = bucket;
@@ -188,8 +189,9 @@ class StateReader {
     return h;
   }
 
-  FixedPointSum Sum(const json& v, const std::string& key, const std::string& where) const {
-    FixedPointSum sum(kMicrosecondScale.sum_unit);
+  FixedPointSum Sum(const json& v, const std::string& key, const std::string& where,
+                    double unit) const {
+    FixedPointSum sum(unit);
     if (!sum.FromString(Text(v, key, where))) Fail(where + "." + key, "expected a decimal integer");
     return sum;
   }
@@ -201,17 +203,103 @@ class StateReader {
 
 }  // namespace
 
+void CellAccumulatorOptions::Validate() const {
+  if (errors_kept < 0 || errors_kept > kMaxErrorsKept) {
+    throw std::invalid_argument("CellAccumulatorOptions.errors_kept: must be in [0, " +
+                                std::to_string(kMaxErrorsKept) + "], got " +
+                                std::to_string(errors_kept));
+  }
+}
+
+// The lists of accumulator.h as member pointers: what Merge, State and
+// FromState iterate over.
+struct CellAccumulator::Table {
+  template <typename T>
+  struct Row {
+    const char* section;
+    const char* key;
+    T CellAccumulator::*member;
+  };
+  struct LogRow {
+    const char* section;
+    const char* key;
+    LogHistogram CellAccumulator::*member;
+    LogScale scale;
+  };
+  struct SumRow {
+    const char* section;
+    const char* key;
+    FixedPointSum CellAccumulator::*member;
+    double unit;
+  };
+  struct TotalsRow {
+    const char* key;
+    long long LayerTotals::*member;
+    bool backend;  // written when the `reference` backend ran, read when present
+  };
+  struct LayerRow {
+    const char* key;
+    Layer CellAccumulator::*member;
+  };
+
+  static constexpr Row<long long> kCounts[] = {
+#define USVDMPC_ROW(member, section, key) {section, key, &CellAccumulator::member},
+      USVDMPC_CELL_COUNTS(USVDMPC_ROW)
+#undef USVDMPC_ROW
+  };
+  static constexpr Row<IntHistogram> kSteps[] = {
+#define USVDMPC_ROW(member, section, key) {section, key, &CellAccumulator::member},
+      USVDMPC_CELL_STEP_HISTOGRAMS(USVDMPC_ROW)
+#undef USVDMPC_ROW
+  };
+  static constexpr LogRow kLogs[] = {
+#define USVDMPC_ROW(member, section, key, scale) {section, key, &CellAccumulator::member, scale},
+      USVDMPC_CELL_LOG_HISTOGRAMS(USVDMPC_ROW)
+#undef USVDMPC_ROW
+  };
+  static constexpr SumRow kSums[] = {
+#define USVDMPC_ROW(member, section, key, unit) {section, key, &CellAccumulator::member, unit},
+      USVDMPC_CELL_SUMS(USVDMPC_ROW)
+#undef USVDMPC_ROW
+  };
+  static constexpr TotalsRow kTotals[] = {
+#define USVDMPC_ROW(field, backend) {#field, &LayerTotals::field, backend},
+      USVDMPC_LAYER_TOTALS(USVDMPC_ROW)
+#undef USVDMPC_ROW
+  };
+  static constexpr LayerRow kLayers[] = {{"upper", &CellAccumulator::upper_},
+                                         {"lower", &CellAccumulator::lower_}};
+  static constexpr const char* kSolverSection = "solver";
+  // Sections a state may lack: states written before collisions were
+  // measured have no separation, and only cells with network conditions
+  // have network (written only then, so that other states read as they did
+  // before).
+  static bool Optional(const std::string& section) {
+    return section == "separation" || section == "network";
+  }
+};
+
 CellAccumulator::CellAccumulator() = default;
+
+CellAccumulator::CellAccumulator(const CellAccumulatorOptions& options) : options_(options) {
+  options_.Validate();
+}
+
+void CellAccumulator::KeepErrors() {
+  // The first few (lowest trial index) are enough to see what went wrong;
+  // trials.jsonl has them all.
+  std::sort(errors_.begin(), errors_.end(), [](const Error& a, const Error& b) { return a.trial < b.trial; });
+  if (errors_.size() > static_cast<size_t>(options_.errors_kept)) {
+    errors_.resize(static_cast<size_t>(options_.errors_kept));
+  }
+}
 
 void CellAccumulator::Add(const TrialRecord& r) {
   if (r.status == TrialStatus::kNotRun) return;
   if (r.status != TrialStatus::kCompleted) {
     ++(r.status == TrialStatus::kInvalid ? invalid_ : failed_);
-    // The first few (lowest trial index) are enough to see what went wrong;
-    // trials.jsonl has them all.
     errors_.push_back({r.trial, ToString(r.status), r.error});
-    std::sort(errors_.begin(), errors_.end(), [](const Error& a, const Error& b) { return a.trial < b.trial; });
-    if (errors_.size() > kErrorsKept) errors_.resize(kErrorsKept);
+    KeepErrors();
     return;
   }
   const TrialMetrics& m = r.metrics;
@@ -267,12 +355,7 @@ void CellAccumulator::Add(const TrialRecord& r) {
   final_.Add(m.final_formation_error);
   rms_.Add(m.rms_formation_error);
   for (auto [layer, totals] : {std::pair{&upper_, &r.upper}, std::pair{&lower_, &r.lower}}) {
-    layer->totals.solves += totals->solves;
-    layer->totals.iterations += totals->iterations;
-    layer->totals.failures += totals->failures;
-    layer->totals.not_converged += totals->not_converged;
-    layer->totals.reference_solves += totals->reference_solves;
-    layer->totals.fallbacks += totals->fallbacks;
+    for (const auto& row : Table::kTotals) layer->totals.*row.member += totals->*row.member;
   }
 }
 
@@ -282,67 +365,26 @@ void CellAccumulator::AddTiming(const TrialTiming& timing) {
     for (double us : record->solve_us) layer->wall_us.Add(us);
   }
   if (const StepTiming* steps = timing.steps) {
-    for (double us : steps->cpu_us) clocks_.step_cpu_us.Add(us);
-    for (double us : steps->preempted_us) clocks_.step_preempted_us.Add(us);
-    clocks_.cpu_us.Add(steps->cpu_us_total);
-    clocks_.wall_us.Add(steps->wall_us_total);
+    for (double us : steps->cpu_us) step_cpu_us_.Add(us);
+    for (double us : steps->preempted_us) step_preempted_us_.Add(us);
+    cpu_us_.Add(steps->cpu_us_total);
+    wall_us_.Add(steps->wall_us_total);
   }
 }
 
 void CellAccumulator::Merge(const CellAccumulator& o) {
-  completed_ += o.completed_;
-  invalid_ += o.invalid_;
-  failed_ += o.failed_;
-  successes_ += o.successes_;
-  diverged_ += o.diverged_;
-  pv_trials_ += o.pv_trials_;
-  false_alarm_trials_ += o.false_alarm_trials_;
-  false_alarms_ += o.false_alarms_;
-  isolated_trials_ += o.isolated_trials_;
-  isolated_vessels_ += o.isolated_vessels_;
-  excursion_trials_ += o.excursion_trials_;
-  unrecovered_trials_ += o.unrecovered_trials_;
-  converged_trials_ += o.converged_trials_;
-  faults_ += o.faults_;
-  pv_faults_ += o.pv_faults_;
-  detected_ += o.detected_;
-  detected_late_ += o.detected_late_;
-  faults_out_of_band_ += o.faults_out_of_band_;
-  recovered_ += o.recovered_;
-  delay_.Merge(o.delay_);
-  late_after_end_.Merge(o.late_after_end_);
-  recovery_.Merge(o.recovery_);
-  out_of_band_.Merge(o.out_of_band_);
-  longest_excursion_.Merge(o.longest_excursion_);
-  converged_step_.Merge(o.converged_step_);
-  peak_.Merge(o.peak_);
-  final_.Merge(o.final_);
-  rms_.Merge(o.rms_);
-  fault_peak_.Merge(o.fault_peak_);
-  collision_trials_ += o.collision_trials_;
-  min_separation_.Merge(o.min_separation_);
-  steps_below_safety_.Merge(o.steps_below_safety_);
-  network_trials_ += o.network_trials_;
-  messages_ += o.messages_;
-  lost_ += o.lost_;
-  delayed_ += o.delayed_;
-  stale_ += o.stale_;
-  for (auto [a, b] : {std::pair{&upper_, &o.upper_}, std::pair{&lower_, &o.lower_}}) {
-    a->totals.solves += b->totals.solves;
-    a->totals.iterations += b->totals.iterations;
-    a->totals.failures += b->totals.failures;
-    a->totals.not_converged += b->totals.not_converged;
-    a->totals.reference_solves += b->totals.reference_solves;
-    a->totals.fallbacks += b->totals.fallbacks;
-    a->wall_us.Merge(b->wall_us);
+  for (const auto& row : Table::kCounts) this->*row.member += o.*row.member;
+  for (const auto& row : Table::kSteps) (this->*row.member).Merge(o.*row.member);
+  for (const auto& row : Table::kLogs) (this->*row.member).Merge(o.*row.member);
+  for (const auto& row : Table::kSums) (this->*row.member).Merge(o.*row.member);
+  for (const auto& layer : Table::kLayers) {
+    Layer& a = this->*layer.member;
+    const Layer& b = o.*layer.member;
+    for (const auto& row : Table::kTotals) a.totals.*row.member += b.totals.*row.member;
+    a.wall_us.Merge(b.wall_us);
   }
-  clocks_.step_cpu_us.Merge(o.clocks_.step_cpu_us);
-  clocks_.step_preempted_us.Merge(o.clocks_.step_preempted_us);
-  clocks_.cpu_us.Merge(o.clocks_.cpu_us);
-  clocks_.wall_us.Merge(o.clocks_.wall_us);
   errors_.insert(errors_.end(), o.errors_.begin(), o.errors_.end());
-  std::sort(errors_.begin(), errors_.end(), [](const Error& a, const Error& b) { return a.trial < b.trial; });
-  if (errors_.size() > kErrorsKept) errors_.resize(kErrorsKept);
+  KeepErrors();
 }
 
 CellAccumulator::Counts CellAccumulator::counts() const {
@@ -350,72 +392,43 @@ CellAccumulator::Counts CellAccumulator::counts() const {
           faults_,    pv_faults_, detected_,  detected_late_};
 }
 
-json CellAccumulator::State() const {
-  const auto layer = [](const Layer& l) {
-    json out = {{"solves", l.totals.solves},
-                {"iterations", l.totals.iterations},
-                {"failures", l.totals.failures},
-                {"not_converged", l.totals.not_converged},
-                {"wall_us", LogState(l.wall_us)}};
-    AddBackendCounts(l.totals.reference_solves, l.totals.fallbacks, &out);
-    return out;
+std::vector<CellAccumulator::StateField> CellAccumulator::StateFields() {
+  std::vector<StateField> out;
+  const auto add = [&](const std::string& section, const std::string& key, FieldKind kind) {
+    out.push_back({"/" + section + "/" + key, kind});
   };
+  for (const auto& row : Table::kCounts) add(row.section, row.key, FieldKind::kCount);
+  for (const auto& row : Table::kSteps) add(row.section, row.key, FieldKind::kStepHistogram);
+  for (const auto& row : Table::kLogs) add(row.section, row.key, FieldKind::kLogHistogram);
+  for (const auto& row : Table::kSums) add(row.section, row.key, FieldKind::kSum);
+  for (const auto& layer : Table::kLayers) {
+    const std::string section = std::string(Table::kSolverSection) + "/" + layer.key;
+    for (const auto& row : Table::kTotals) add(section, row.key, FieldKind::kCount);
+    add(section, "wall_us", FieldKind::kLogHistogram);
+  }
+  return out;
+}
+
+json CellAccumulator::State() const {
+  json state = json::object();
+  for (const auto& row : Table::kCounts) state[row.section][row.key] = this->*row.member;
+  for (const auto& row : Table::kSteps) state[row.section][row.key] = IntState(this->*row.member);
+  for (const auto& row : Table::kLogs) state[row.section][row.key] = LogState(this->*row.member);
+  for (const auto& row : Table::kSums) state[row.section][row.key] = (this->*row.member).ToString();
+  for (const auto& layer : Table::kLayers) {
+    const Layer& l = this->*layer.member;
+    json out = {{"wall_us", LogState(l.wall_us)}};
+    for (const auto& row : Table::kTotals) {
+      if (!row.backend || l.totals.reference_solves > 0) out[row.key] = l.totals.*row.member;
+    }
+    state[Table::kSolverSection][layer.key] = out;
+  }
+  if (network_trials_ == 0) state.erase("network");
   json errors = json::array();
   for (const Error& e : errors_) {
     errors.push_back({{"trial", e.trial}, {"status", e.status}, {"message", e.message}});
   }
-  json state = {{"counts",
-           {{"completed", completed_},
-            {"invalid", invalid_},
-            {"failed", failed_},
-            {"successes", successes_},
-            {"diverged", diverged_},
-            {"pv_trials", pv_trials_},
-            {"false_alarm_trials", false_alarm_trials_},
-            {"false_alarms", false_alarms_},
-            {"isolated_trials", isolated_trials_},
-            {"isolated_vessels", isolated_vessels_},
-            {"excursion_trials", excursion_trials_},
-            {"unrecovered_trials", unrecovered_trials_},
-            {"converged_trials", converged_trials_},
-            {"faults", faults_},
-            {"pv_faults", pv_faults_},
-            {"detected", detected_},
-            {"detected_late", detected_late_},
-            {"faults_out_of_band", faults_out_of_band_},
-            {"recovered", recovered_}}},
-          {"steps",
-           {{"detection_delay", IntState(delay_)},
-            {"late_after_end", IntState(late_after_end_)},
-            {"recovery_steps", IntState(recovery_)},
-            {"out_of_band_steps", IntState(out_of_band_)},
-            {"longest_excursion", IntState(longest_excursion_)},
-            {"converged_step", IntState(converged_step_)}}},
-          {"formation_error",
-           {{"peak", LogState(peak_)},
-            {"final", LogState(final_)},
-            {"rms", LogState(rms_)},
-            {"fault_peak", LogState(fault_peak_)}}},
-          {"separation",
-           {{"collision_trials", collision_trials_},
-            {"min_distance", LogState(min_separation_)},
-            {"steps_below_safety", IntState(steps_below_safety_)}}},
-          {"solver", {{"upper", layer(upper_)}, {"lower", layer(lower_)}}},
-          {"timing",
-           {{"step_cpu_us", LogState(clocks_.step_cpu_us)},
-            {"step_preempted_us", LogState(clocks_.step_preempted_us)},
-            {"cpu_us", clocks_.cpu_us.ToString()},
-            {"wall_us", clocks_.wall_us.ToString()}}},
-          {"errors", errors}};
-  // Only cells with network conditions have it, so that other states read
-  // as they did before.
-  if (network_trials_ > 0) {
-    state["network"] = {{"trials", network_trials_},
-                        {"messages", messages_},
-                        {"lost", lost_},
-                        {"delayed", delayed_},
-                        {"stale", stale_}};
-  }
+  state["errors"] = errors;
   return state;
 }
 
@@ -424,78 +437,43 @@ CellAccumulator CellAccumulator::FromState(const json& state,
                                            const std::string& path) {
   const StateReader r(source, path);
   CellAccumulator a;
-  const json& c = r.At(state, "counts", "");
-  a.completed_ = r.Count(c, "completed", "counts");
-  a.invalid_ = r.Count(c, "invalid", "counts");
-  a.failed_ = r.Count(c, "failed", "counts");
-  a.successes_ = r.Count(c, "successes", "counts");
-  a.diverged_ = r.Count(c, "diverged", "counts");
-  a.pv_trials_ = r.Count(c, "pv_trials", "counts");
-  a.false_alarm_trials_ = r.Count(c, "false_alarm_trials", "counts");
-  a.false_alarms_ = r.Count(c, "false_alarms", "counts");
-  a.isolated_trials_ = r.Count(c, "isolated_trials", "counts");
-  a.isolated_vessels_ = r.Count(c, "isolated_vessels", "counts");
-  a.excursion_trials_ = r.Count(c, "excursion_trials", "counts");
-  a.unrecovered_trials_ = r.Count(c, "unrecovered_trials", "counts");
-  a.converged_trials_ = r.Count(c, "converged_trials", "counts");
-  a.faults_ = r.Count(c, "faults", "counts");
-  a.pv_faults_ = r.Count(c, "pv_faults", "counts");
-  a.detected_ = r.Count(c, "detected", "counts");
-  a.detected_late_ = r.Count(c, "detected_late", "counts");
-  a.faults_out_of_band_ = r.Count(c, "faults_out_of_band", "counts");
-  a.recovered_ = r.Count(c, "recovered", "counts");
-  const json& steps = r.At(state, "steps", "");
-  a.delay_ = r.Int(r.At(steps, "detection_delay", "steps"), "steps.detection_delay");
-  a.late_after_end_ = r.Int(r.At(steps, "late_after_end", "steps"), "steps.late_after_end");
-  a.recovery_ = r.Int(r.At(steps, "recovery_steps", "steps"), "steps.recovery_steps");
-  a.out_of_band_ = r.Int(r.At(steps, "out_of_band_steps", "steps"), "steps.out_of_band_steps");
-  a.longest_excursion_ =
-      r.Int(r.At(steps, "longest_excursion", "steps"), "steps.longest_excursion");
-  a.converged_step_ = r.Int(r.At(steps, "converged_step", "steps"), "steps.converged_step");
-  const json& e = r.At(state, "formation_error", "");
-  a.peak_ = r.Log(r.At(e, "peak", "formation_error"), kLengthScale, "formation_error.peak");
-  a.final_ = r.Log(r.At(e, "final", "formation_error"), kLengthScale, "formation_error.final");
-  a.rms_ = r.Log(r.At(e, "rms", "formation_error"), kLengthScale, "formation_error.rms");
-  a.fault_peak_ =
-      r.Log(r.At(e, "fault_peak", "formation_error"), kLengthScale, "formation_error.fault_peak");
-  // States written before collisions were measured have no separation.
-  if (state.is_object() && state.contains("separation")) {
-    const json& sep = state["separation"];
-    a.collision_trials_ = r.Count(sep, "collision_trials", "separation");
-    a.min_separation_ = r.Log(r.At(sep, "min_distance", "separation"), kLengthScale,
-                              "separation.min_distance");
-    a.steps_below_safety_ =
-        r.Int(r.At(sep, "steps_below_safety", "separation"), "separation.steps_below_safety");
+  // The section a row reads from; null for an optional section the state
+  // does not have.
+  const auto section = [&](const std::string& name) -> const json* {
+    if (Table::Optional(name) && !(state.is_object() && state.contains(name))) return nullptr;
+    return &r.At(state, name, "");
+  };
+  for (const auto& row : Table::kCounts) {
+    if (const json* s = section(row.section)) a.*row.member = r.Count(*s, row.key, row.section);
   }
-  if (state.is_object() && state.contains("network")) {
-    const json& net = state["network"];
-    a.network_trials_ = r.Count(net, "trials", "network");
-    a.messages_ = r.Count(net, "messages", "network");
-    a.lost_ = r.Count(net, "lost", "network");
-    a.delayed_ = r.Count(net, "delayed", "network");
-    a.stale_ = r.Count(net, "stale", "network");
-  }
-  const json& solver = r.At(state, "solver", "");
-  for (auto [layer, name] : {std::pair{&a.upper_, "upper"}, std::pair{&a.lower_, "lower"}}) {
-    const std::string where = std::string("solver.") + name;
-    const json& l = r.At(solver, name, "solver");
-    layer->totals.solves = r.Count(l, "solves", where);
-    layer->totals.iterations = r.Count(l, "iterations", where);
-    layer->totals.failures = r.Count(l, "failures", where);
-    layer->totals.not_converged = r.Count(l, "not_converged", where);
-    if (l.contains("reference_solves")) {
-      layer->totals.reference_solves = r.Count(l, "reference_solves", where);
-      layer->totals.fallbacks = r.Count(l, "fallbacks", where);
+  for (const auto& row : Table::kSteps) {
+    if (const json* s = section(row.section)) {
+      a.*row.member = r.Int(r.At(*s, row.key, row.section), std::string(row.section) + "." + row.key);
     }
-    layer->wall_us = r.Log(r.At(l, "wall_us", where), kMicrosecondScale, where + ".wall_us");
   }
-  const json& timing = r.At(state, "timing", "");
-  a.clocks_.step_cpu_us =
-      r.Log(r.At(timing, "step_cpu_us", "timing"), kMicrosecondScale, "timing.step_cpu_us");
-  a.clocks_.step_preempted_us = r.Log(r.At(timing, "step_preempted_us", "timing"),
-                                      kMicrosecondScale, "timing.step_preempted_us");
-  a.clocks_.cpu_us = r.Sum(timing, "cpu_us", "timing");
-  a.clocks_.wall_us = r.Sum(timing, "wall_us", "timing");
+  for (const auto& row : Table::kLogs) {
+    if (const json* s = section(row.section)) {
+      a.*row.member = r.Log(r.At(*s, row.key, row.section), row.scale,
+                            std::string(row.section) + "." + row.key);
+    }
+  }
+  for (const auto& row : Table::kSums) {
+    if (const json* s = section(row.section)) {
+      a.*row.member = r.Sum(*s, row.key, row.section, row.unit);
+    }
+  }
+  const json& solver = r.At(state, Table::kSolverSection, "");
+  for (const auto& layer : Table::kLayers) {
+    const std::string where = std::string(Table::kSolverSection) + "." + layer.key;
+    const json& l = r.At(solver, layer.key, Table::kSolverSection);
+    Layer& out = a.*layer.member;
+    for (const auto& row : Table::kTotals) {
+      if (!row.backend || l.contains("reference_solves")) {
+        out.totals.*row.member = r.Count(l, row.key, where);
+      }
+    }
+    out.wall_us = r.Log(r.At(l, "wall_us", where), kMicrosecondScale, where + ".wall_us");
+  }
   const json& errors = r.At(state, "errors", "");
   if (!errors.is_array()) r.Fail("errors", "expected a list");
   for (const json& x : errors) {
@@ -547,10 +525,10 @@ json CellAccumulator::Statistics() const {
     }
     return out;
   };
-  const double wall = clocks_.wall_us.value(), busy = clocks_.cpu_us.value();
+  const double wall = wall_us_.value(), busy = cpu_us_.value();
   const json cpu = {
-      {"per_step", TimeStats(clocks_.step_cpu_us)},
-      {"preempted_us_per_step", TimeStats(clocks_.step_preempted_us)},
+      {"per_step", TimeStats(step_cpu_us_)},
+      {"preempted_us_per_step", TimeStats(step_preempted_us_)},
       {"preempted_fraction", wall > 0 ? Number(std::max(0.0, wall - busy) / wall) : null}};
   json out = {{"trials", completed_},
               {"invalid_trials", invalid_},

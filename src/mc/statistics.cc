@@ -23,6 +23,13 @@ std::array<double, 2> WilsonInterval(long long successes, long long n, double z)
   return {lo, hi};
 }
 
+FixedPointSum::FixedPointSum(double unit) : unit_(unit) {
+  if (!(std::isfinite(unit) && unit > 0.0)) {
+    throw std::invalid_argument("FixedPointSum unit: must be finite and > 0, got " +
+                                std::to_string(unit));
+  }
+}
+
 void FixedPointSum::Add(double value) {
   if (!(value > 0.0)) return;  // NaN, negative and zero add nothing
   // A sample beyond 10^36 units (10^21 L, 10^33 µs) saturates there: the
@@ -59,12 +66,41 @@ bool FixedPointSum::FromString(const std::string& text) {
   return true;
 }
 
+namespace {
+
+// The overflow bucket's index: the zero bucket, the logarithmic ones, then it.
+int OverflowBucket(const LogScale& s) {
+  return static_cast<int>(std::ceil(std::log(s.max / s.min) / std::log(s.ratio))) + 1;
+}
+
+const LogScale& Validated(const LogScale& s) {
+  s.Validate();
+  return s;
+}
+
+}  // namespace
+
+void LogScale::Validate() const {
+  const auto fail = [](const char* field, const std::string& range, double value) {
+    throw std::invalid_argument(std::string("LogScale.") + field + ": must be " + range +
+                                ", got " + std::to_string(value));
+  };
+  if (!(std::isfinite(max) && max > 0.0)) fail("max", "finite and > 0", max);
+  if (!(min > 0.0 && min < max)) fail("min", "in (0, max)", min);
+  if (!(std::isfinite(ratio) && ratio > 1.0)) fail("ratio", "finite and > 1", ratio);
+  if (!(std::isfinite(sum_unit) && sum_unit > 0.0)) fail("sum_unit", "finite and > 0", sum_unit);
+  // In double, so that a scale too fine for an int is refused too.
+  const double buckets = std::ceil(std::log(max / min) / std::log(ratio)) + 2;
+  if (!(buckets <= kMaxBuckets)) {
+    fail("ratio", "large enough for at most " + std::to_string(kMaxBuckets) +
+                      " buckets from min to max", ratio);
+  }
+}
+
 LogHistogram::LogHistogram(const LogScale& scale)
-    : scale_(scale),
+    : scale_(Validated(scale)),
       log_ratio_(std::log(scale.ratio)),
-      overflow_bucket_(static_cast<int>(std::ceil(std::log(scale.max / scale.min) /
-                                                  std::log(scale.ratio))) +
-                       1),
+      overflow_bucket_(OverflowBucket(scale)),
       sum_(scale.sum_unit) {}
 
 int LogHistogram::BucketOf(double value) const {

@@ -36,7 +36,8 @@ std::array<double, 2> WilsonInterval(long long successes, long long n, double z 
 // units.
 class FixedPointSum {
  public:
-  explicit FixedPointSum(double unit) : unit_(unit) {}
+  // Throws std::invalid_argument unless unit is finite and > 0.
+  explicit FixedPointSum(double unit);
   void Add(double value);
   void Merge(const FixedPointSum& other) { units_ += other.units_; }
   double value() const;
@@ -60,6 +61,14 @@ struct LogScale {
   double max;
   double ratio;
   double sum_unit;  // fixed-point unit of the sum
+
+  // The most buckets a scale may have: a state (accumulator.h) holds one
+  // histogram's buckets as a list, and its reader refuses longer spans.
+  static constexpr int kMaxBuckets = 100000;
+  // Throws std::invalid_argument naming the field and its range: min in
+  // (0, max), max finite, ratio finite and > 1, sum_unit finite and > 0,
+  // at most kMaxBuckets buckets.
+  void Validate() const;
 };
 // Solve and batch times, µs: 1 ns to 1000 s, 1% buckets, sums in ns.
 inline constexpr LogScale kMicrosecondScale{1e-3, 1e9, 1.01, 1e-3};
@@ -76,6 +85,7 @@ inline constexpr LogScale kLengthScale{1e-15, 1e9, 1.01, 1e-15};
 // exact percentile for samples inside [min, max) of the scale.
 class LogHistogram {
  public:
+  // Throws std::invalid_argument for an invalid scale (LogScale::Validate).
   explicit LogHistogram(const LogScale& scale = kMicrosecondScale);
 
   // Non-finite samples are not added (callers count them apart); negative
