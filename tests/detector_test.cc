@@ -1,6 +1,9 @@
 // The detectors of SPEC §8.3 on hand-made residual sequences, and end to end
 // on the paper scenario with a stealthy ramp.
+#include <algorithm>
 #include <cmath>
+#include <set>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -10,6 +13,8 @@
 
 namespace usvdmpc {
 namespace {
+
+using nlohmann::json;
 
 PvConfig WithDetector(DetectorKind kind) {
   PvConfig pv;
@@ -123,6 +128,66 @@ TEST(DetectorTest, CusumCatchesAStealthyRampWhileActiveTheThresholdOnlyLate) {
   for (DetectorKind kind : {DetectorKind::kCusum, DetectorKind::kWindow}) {
     s.pv.detector = kind;
     EXPECT_EQ(RunTrial(s, options, &ws).metrics.false_alarms, 0) << ToString(kind);
+  }
+}
+
+// The descriptor table (USVDMPC_DETECTORS, model/scenario.h) is what the
+// names, threshold keys, thresholds and factories read: each row's name
+// reads back as its kind, its key is where the scenario writer puts the
+// value its accessor reads, and its factory makes a detector of that
+// threshold.
+TEST(DetectorTableTest, EachRowsNameKeyThresholdAndFactoryAgree) {
+  Scenario s;
+  s.pv.sigma = 0.11;
+  s.pv.cusum.threshold = 0.22;
+  s.pv.cusum.drift = 0.0;
+  s.pv.window.threshold = 0.33;
+  s.pv.window.length = 1;
+  const json doc = ScenarioToJson(s);
+  std::set<std::string> names, keys;
+  for (const DetectorDescriptor& d : kDetectorDescriptors) {
+    SCOPED_TRACE(d.name);
+    EXPECT_TRUE(names.insert(d.name).second);
+    EXPECT_TRUE(keys.insert(d.threshold_key).second);
+    EXPECT_STREQ(ToString(d.kind), d.name);
+    EXPECT_EQ(DetectorKindFromName(d.name), d.kind);
+    EXPECT_EQ(&DescriptorOf(d.kind), &d);
+    EXPECT_STREQ(ThresholdKey(d.kind), d.threshold_key);
+    // The key's value in the written scenario is the accessor's.
+    std::string pointer = std::string("/") + d.threshold_key;
+    std::replace(pointer.begin(), pointer.end(), '.', '/');
+    EXPECT_EQ(doc.at(json::json_pointer(pointer)).get<double>(), d.threshold(s.pv));
+    // For these parameters (no drift, a window of one) each test trips when
+    // r (or r^2) reaches the threshold.
+    s.pv.detector = d.kind;
+    const double trip = d.kind == DetectorKind::kWindow ? std::sqrt(d.threshold(s.pv))
+                                                        : d.threshold(s.pv);
+    EXPECT_FALSE(MakeDetector(s.pv)->Observe(trip * 0.99));
+    EXPECT_TRUE(MakeDetector(s.pv)->Observe(trip * 1.01));
+  }
+  EXPECT_EQ(names.size(), kDetectorCount);
+  EXPECT_FALSE(DetectorKindFromName("sprt").has_value());
+  EXPECT_FALSE(DetectorKindFromName("").has_value());
+}
+
+// The scenario reader accepts every name of the table (and names them all
+// when it refuses one), so a detector added to the table without the reader
+// fails here.
+TEST(DetectorTableTest, TheScenarioReaderKnowsEveryDetector) {
+  for (const DetectorDescriptor& d : kDetectorDescriptors) {
+    const Scenario s =
+        ScenarioFromJson(json{{"pv", {{"detector", d.name}}}}, "detector_test.json");
+    EXPECT_EQ(s.pv.detector, d.kind) << d.name;
+  }
+  try {
+    ScenarioFromJson(json{{"pv", {{"detector", "sprt"}}}}, "detector_test.json");
+    FAIL() << "\"sprt\" accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.json_path(), "pv.detector");
+    for (const DetectorDescriptor& d : kDetectorDescriptors) {
+      EXPECT_NE(e.message().find(std::string("\"") + d.name + "\""), std::string::npos)
+          << e.message();
+    }
   }
 }
 

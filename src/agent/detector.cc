@@ -65,30 +65,43 @@ class WindowDetector final : public Detector {
   double sum_ = 0.0;
 };
 
+// How each detector of USVDMPC_DETECTORS (model/scenario.h) is made, in the
+// list's order: the one place a detector's class is named.
+struct DetectorFactory {
+  DetectorKind kind;
+  std::unique_ptr<Detector> (*make)(const PvConfig& pv);
+};
+constexpr DetectorFactory kFactories[] = {
+    {DetectorKind::kThreshold,
+     [](const PvConfig& pv) -> std::unique_ptr<Detector> {
+       return std::make_unique<ThresholdDetector>(pv.sigma);
+     }},
+    {DetectorKind::kCusum,
+     [](const PvConfig& pv) -> std::unique_ptr<Detector> {
+       return std::make_unique<CusumDetector>(pv.cusum);
+     }},
+    {DetectorKind::kWindow,
+     [](const PvConfig& pv) -> std::unique_ptr<Detector> {
+       return std::make_unique<WindowDetector>(pv.window);
+     }},
+};
+static_assert(std::size(kFactories) == kDetectorCount,
+              "a detector of USVDMPC_DETECTORS without its factory (or one too many)");
+static_assert(
+    [] {
+      for (size_t i = 0; i < kDetectorCount; ++i) {
+        if (kFactories[i].kind != kDetectorDescriptors[i].kind) return false;
+      }
+      return true;
+    }(),
+    "kFactories is not in the order of USVDMPC_DETECTORS");
+
 }  // namespace
 
 std::unique_ptr<Detector> MakeDetector(const PvConfig& pv) {
-  switch (pv.detector) {
-    case DetectorKind::kCusum:
-      return std::make_unique<CusumDetector>(pv.cusum);
-    case DetectorKind::kWindow:
-      return std::make_unique<WindowDetector>(pv.window);
-    case DetectorKind::kThreshold:
-      break;
-  }
-  return std::make_unique<ThresholdDetector>(pv.sigma);
+  return kFactories[static_cast<size_t>(DescriptorOf(pv.detector).kind)].make(pv);
 }
 
-const char* ThresholdKey(DetectorKind kind) {
-  switch (kind) {
-    case DetectorKind::kCusum:
-      return "pv.cusum.threshold";
-    case DetectorKind::kWindow:
-      return "pv.window.threshold";
-    case DetectorKind::kThreshold:
-      break;
-  }
-  return "pv.sigma";
-}
+const char* ThresholdKey(DetectorKind kind) { return DescriptorOf(kind).threshold_key; }
 
 }  // namespace usvdmpc

@@ -89,16 +89,32 @@ const char* ToString(OutOfOrder o) {
   return "unknown";
 }
 
-const char* ToString(DetectorKind d) {
-  switch (d) {
-    case DetectorKind::kThreshold:
-      return "threshold";
-    case DetectorKind::kCusum:
-      return "cusum";
-    case DetectorKind::kWindow:
-      return "window";
+// The descriptors are indexed by kind: the enumerators count from 0 in the
+// list's order.
+static_assert([] {
+  for (size_t i = 0; i < kDetectorCount; ++i) {
+    if (static_cast<size_t>(kDetectorDescriptors[i].kind) != i) return false;
   }
-  return "unknown";
+  return true;
+}());
+
+const DetectorDescriptor& DescriptorOf(DetectorKind kind) {
+  const auto i = static_cast<size_t>(kind);
+  // An out-of-range value (a cast, not an enumerator) reads the first row,
+  // as the switch it replaces fell back to the paper's threshold test.
+  return kDetectorDescriptors[i < kDetectorCount ? i : 0];
+}
+
+std::optional<DetectorKind> DetectorKindFromName(std::string_view name) {
+  for (const DetectorDescriptor& d : kDetectorDescriptors) {
+    if (name == d.name) return d.kind;
+  }
+  return std::nullopt;
+}
+
+const char* ToString(DetectorKind d) {
+  const auto i = static_cast<size_t>(d);
+  return i < kDetectorCount ? kDetectorDescriptors[i].name : "unknown";
 }
 
 const char* ToString(FaultType f) {

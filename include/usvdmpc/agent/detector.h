@@ -20,11 +20,13 @@ class Detector {
   virtual double statistic() const = 0;
 };
 
-// The detector `pv.detector` names, with its parameters from `pv`.
+// The detector `pv.detector` names, with its parameters from `pv` (its row of
+// the factory table in src/agent/detector.cc).
 std::unique_ptr<Detector> MakeDetector(const PvConfig& pv);
 
-// The scenario path of a detector's threshold, the key its ROC runs over:
-// pv.sigma, pv.cusum.threshold, pv.window.threshold.
+// The scenario path of a detector's threshold, the key its ROC runs over
+// (pv.sigma, pv.cusum.threshold, pv.window.threshold): its row of
+// USVDMPC_DETECTORS (model/scenario.h).
 const char* ThresholdKey(DetectorKind kind);
 
 }  // namespace usvdmpc

@@ -5,9 +5,11 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "usvdmpc/model/path.h"
@@ -22,7 +24,24 @@ enum class LowerReference { kFirst, kPlan };
 // The input the lower layer's cost pulls tau toward (SPEC §10 tau_eq).
 enum class InputReference { kSteadyState, kClipped, kZero };
 enum class ResidualComponents { kXY, kY };
-enum class DetectorKind { kThreshold, kCusum, kWindow };
+// The detectors of post-verification (SPEC §8.2, §8.3), one row each: the
+// enumerator, its name (`pv.detector`), its threshold's field in PvConfig
+// (whose scenario path, "pv." and the field, is the key its ROC runs over)
+// and what its test statistic is. The enum, the names both ways, the
+// threshold keys and values come from this list; the detector itself is a
+// class and a factory row in src/agent/detector.cc (a static_assert there
+// wants one row per detector, in this order). A new detector: a row here
+// with its parameters in PvConfig, and its class in src/agent/detector.cc
+// (the scenario reader and writer read its parameters).
+#define USVDMPC_DETECTORS(X)                                         \
+  X(kThreshold, "threshold", sigma, "the residual r")                \
+  X(kCusum, "cusum", cusum.threshold, "the CUSUM sum g")             \
+  X(kWindow, "window", window.threshold, "the window's sum of r^2")
+enum class DetectorKind {
+#define USVDMPC_DETECTOR_ENUMERATOR(id, name, threshold, statistic) id,
+  USVDMPC_DETECTORS(USVDMPC_DETECTOR_ENUMERATOR)
+#undef USVDMPC_DETECTOR_ENUMERATOR
+};
 enum class FaultType { kBias, kRamp, kNoise, kReplay, kDrop, kActuator, kCompromised };
 // What a link does with a message that would arrive before one sent earlier
 // (network latency): deliver it, so that the older one arrives stale and
@@ -35,7 +54,7 @@ const char* ToString(UpperKinematics k);
 const char* ToString(LowerReference r);
 const char* ToString(InputReference r);
 const char* ToString(ResidualComponents r);
-const char* ToString(DetectorKind d);
+const char* ToString(DetectorKind d);  // its name in USVDMPC_DETECTORS
 const char* ToString(FaultType f);
 const char* ToString(OutOfOrder o);
 
@@ -124,6 +143,32 @@ struct PvConfig {
   CusumConfig cusum;
   WindowConfig window;
 };
+
+// A row of USVDMPC_DETECTORS.
+struct DetectorDescriptor {
+  DetectorKind kind;
+  const char* name;
+  const char* threshold_key;
+  double (*threshold)(const PvConfig& pv);  // the value at threshold_key
+  const char* statistic;
+};
+inline constexpr DetectorDescriptor kDetectorDescriptors[] = {
+#define USVDMPC_DETECTOR_ROW(id, name, field, statistic)                               \
+  {DetectorKind::id, name, "pv." #field, [](const PvConfig& pv) { return pv.field; }, \
+   statistic},
+    USVDMPC_DETECTORS(USVDMPC_DETECTOR_ROW)
+#undef USVDMPC_DETECTOR_ROW
+};
+inline constexpr size_t kDetectorCount = std::size(kDetectorDescriptors);
+// Every kind, in the list's order (for readers that name the choices).
+inline constexpr std::array<DetectorKind, kDetectorCount> kDetectorKinds = [] {
+  std::array<DetectorKind, kDetectorCount> kinds{};
+  for (size_t i = 0; i < kDetectorCount; ++i) kinds[i] = kDetectorDescriptors[i].kind;
+  return kinds;
+}();
+const DetectorDescriptor& DescriptorOf(DetectorKind kind);
+// The kind `pv.detector` names; nullopt for an unknown name.
+std::optional<DetectorKind> DetectorKindFromName(std::string_view name);
 
 struct CurrentConfig {
   double speed = 0.0;      // L/s, world frame
