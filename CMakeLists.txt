@@ -93,6 +93,7 @@ set(USVDMPC_CORE_SOURCES
   src/io/run_output.cc
   src/io/scenario_io.cc
   src/mc/accumulator.cc
+  src/mc/cell_description.cc
   src/mc/progress.cc
   src/mc/statistics.cc
   src/mc/summary.cc

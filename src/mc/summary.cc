@@ -11,7 +11,7 @@
 #include "usvdmpc/agent/detector.h"
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/io/scenario_io.h"
-#include "usvdmpc/model/vessel.h"
+#include "mc/cell_description.h"
 
 namespace usvdmpc {
 
@@ -22,59 +22,14 @@ namespace {
 
 json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
-// The value of a scenario document at a top-level or dotted path, or the
-// default when the document has none.
-json DocumentValue(const json& doc, const std::string& section, const std::string& key = "") {
-  const json* node = &doc;
-  const json* fallback = &ScenarioDefaults();
-  for (const std::string& part : {section, key}) {
-    if (part.empty()) break;
-    node = node && node->is_object() && node->contains(part) ? &(*node)[part] : nullptr;
-    fallback = fallback && fallback->is_object() && fallback->contains(part) ? &(*fallback)[part]
-                                                                              : nullptr;
-  }
-  if (node) return *node;
-  return fallback ? *fallback : json(nullptr);
-}
-
-bool DrawnAt(const SweepSpec& spec, const std::string& path) {
-  return std::any_of(spec.random.begin(), spec.random.end(), [&](const DrawSpec& d) {
-    return d.path == path || path.compare(0, d.path.size() + 1, d.path + ".") == 0;
-  });
-}
-
 double RateOf(const json& x) { return x.is_number() ? x.get<double>() : std::nan(""); }
 
-// The unit of a cell's lengths: its document's, else its vessel preset's.
-std::string CellLengthUnit(const json& doc) {
-  const json unit = DocumentValue(doc, "length_unit");
-  if (unit.is_string()) return unit.get<std::string>();
-  const json vessel = DocumentValue(doc, "vessel");
-  if (vessel.is_string() && IsKnownVesselPreset(vessel.get<std::string>())) {
-    return MakeVesselModel(vessel.get<std::string>()).length_unit;
-  }
-  return "L";
-}
-
-}  // namespace
-
-json CellSummaryJson(const SweepSpec& spec,
-                     long long cell,
-                     const CellAccumulator& acc,
-                     bool stopped_by_rule) {
-  const json doc = CellDocument(spec, cell);
-  // The detector the cell's trials ran (null without post-verification, or
-  // when a draw chooses the algorithm or the detector per trial).
-  json detector = nullptr;
-  const json algorithm = DocumentValue(doc, "algorithm");
-  if (!DrawnAt(spec, "algorithm") && !DrawnAt(spec, "pv.detector") && algorithm.is_string()) {
-    for (Algorithm a : {Algorithm::kDmpcPv, Algorithm::kDmpcNoPv, Algorithm::kDecentralized}) {
-      if (algorithm == ToString(a) && FeaturesOf(a).post_verification) {
-        detector = DocumentValue(doc, "pv", "detector");
-      }
-    }
-  }
-  const json faults = DocumentValue(doc, "faults");
+// The cell entry from the cell's description.
+json CellEntry(const SweepSpec& spec,
+               long long cell,
+               const CellDescription& description,
+               const CellAccumulator& acc,
+               bool stopped_by_rule) {
   const CellLocation at = LocateCell(spec, cell);
   json keys = json::array();
   for (const GridAxis& axis : spec.grids[at.grid].axes) keys.push_back(axis.path);
@@ -82,17 +37,16 @@ json CellSummaryJson(const SweepSpec& spec,
               // Which sub-grid of `grid` the cell comes from and the keys it
               // sets (in file order): the other params are base values.
               {"grid_index", at.grid},
-              {"grid_keys", keys},
-              {"detector", detector},
-              {"faults_per_trial", faults.is_array() ? faults.size() : 0},
-              {"length_unit", CellLengthUnit(doc)}};
+              {"grid_keys", keys}};
+  WriteCellDescription(description, &out);
   out.update(acc.Statistics());
   out["stopped_by_rule"] = stopped_by_rule;
   out["state"] = acc.State();
   return out;
 }
 
-json RocCurves(const json& cells) {
+// The ROC curves of RocCurves, with each cell's description.
+json RocCurvesOf(const json& cells, const std::vector<CellDescription>& described) {
   struct Curve {
     json params;
     std::string detector, key;
@@ -101,14 +55,11 @@ json RocCurves(const json& cells) {
   std::vector<Curve> curves;
   std::map<std::string, size_t> index;
   for (size_t c = 0; c < cells.size(); ++c) {
-    const json& cell = cells[c];
-    if (!cell["detector"].is_string() || cell["faults_per_trial"].get<long long>() == 0) continue;
-    const std::string detector = cell["detector"].get<std::string>();
-    std::string key = "pv.sigma";
-    for (DetectorKind k : {DetectorKind::kThreshold, DetectorKind::kCusum, DetectorKind::kWindow}) {
-      if (detector == ToString(k)) key = ThresholdKey(k);
-    }
-    const json& params = cell["params"];
+    const CellDescription& d = described[c];
+    if (!d.detector || d.faults_per_trial == 0) continue;
+    const std::string detector = DescriptorOf(*d.detector).name;
+    const std::string key = d.threshold_key();
+    const json& params = cells[c]["params"];
     if (!params.contains(key) || !params[key].is_number()) continue;
     json others = params;
     others.erase(key);
@@ -126,7 +77,7 @@ json RocCurves(const json& cells) {
     if (!mine.contains("faults")) return std::nullopt;
     mine.erase("faults");
     for (size_t d = 0; d < cells.size(); ++d) {
-      if (d == c || cells[d]["faults_per_trial"].get<long long>() != 0) continue;
+      if (d == c || described[d].faults_per_trial != 0) continue;
       json theirs = cells[d]["params"];
       if (!theirs.contains("faults")) continue;
       theirs.erase("faults");
@@ -224,18 +175,35 @@ json RocCurves(const json& cells) {
   return out;
 }
 
+}  // namespace
+
+json CellSummaryJson(const SweepSpec& spec,
+                     long long cell,
+                     const CellAccumulator& acc,
+                     bool stopped_by_rule) {
+  return CellEntry(spec, cell, DescribeCell(spec, cell), acc, stopped_by_rule);
+}
+
+json RocCurves(const json& cells) {
+  std::vector<CellDescription> described;
+  for (const json& cell : cells) described.push_back(CellDescriptionFromJson(cell));
+  return RocCurvesOf(cells, described);
+}
+
 json SweepSummaryJson(const SweepSpec& spec,
                       const std::vector<CellAccumulator>& accumulators,
                       const std::vector<bool>& stopped_by_rule,
                       const SweepRunInfo& info) {
   json cells = json::array();
+  std::vector<CellDescription> described;  // once per cell, for the entry and the ROC
   long long trials = 0;
   for (long long c = 0; c < static_cast<long long>(accumulators.size()); ++c) {
     const CellAccumulator& acc = accumulators[static_cast<size_t>(c)];
     trials += acc.trials_seen();
-    cells.push_back(CellSummaryJson(spec, c, acc,
-                                    c < static_cast<long long>(stopped_by_rule.size()) &&
-                                        stopped_by_rule[static_cast<size_t>(c)]));
+    described.push_back(DescribeCell(spec, c));
+    cells.push_back(CellEntry(spec, c, described.back(), acc,
+                              c < static_cast<long long>(stopped_by_rule.size()) &&
+                                  stopped_by_rule[static_cast<size_t>(c)]));
   }
   json meta = {{"version", ProjectVersion()},
                {"git_commit", GitCommit()},
@@ -263,7 +231,7 @@ json SweepSummaryJson(const SweepSpec& spec,
                   {"meta", meta},
                   {"sweep", spec.as_given},
                   {"cells", cells}};
-  summary["roc"] = RocCurves(summary["cells"]);
+  summary["roc"] = RocCurvesOf(summary["cells"], described);
   return summary;
 }
 
@@ -498,7 +466,9 @@ json MergeSummaries(const std::vector<json>& summaries, const std::vector<std::s
   std::string shard_text;
   for (size_t k = 0; k < seen.size(); ++k) {
     if (!seen[k]) continue;
-    shard_text += (shard_text.empty() ? "" : ",") + std::to_string(k);
+    // Two appends: GCC 12's -Wrestrict misreads `(cond ? "" : ",") + text`.
+    if (!shard_text.empty()) shard_text += ",";
+    shard_text += std::to_string(k);
   }
   json meta = {{"version", ProjectVersion()},
                {"git_commit", GitCommit()},

@@ -4,6 +4,7 @@
 #include <map>
 #include <vector>
 
+#include "mc/cell_description.h"
 #include "mc/trials_file.h"
 
 namespace usvdmpc {
@@ -83,9 +84,13 @@ class Table {
 Row CellRow(const json& cell, size_t index) {
   Row row;
   row.emplace_back("cell", index);
-  // What the cell is first, then its statistics.
+  // What the cell is first (its params and description), then its
+  // statistics.
+  json described = json::object();
+  WriteCellDescription(CellDescriptionFromJson(cell), &described);
   for (const char* key : {"params", "detector", "faults_per_trial", "trials"}) {
-    if (cell.contains(key)) Flatten(cell[key], key, &row);
+    if (!cell.contains(key)) continue;
+    Flatten(described.contains(key) ? described[key] : cell[key], key, &row);
   }
   for (const auto& item : cell.items()) {
     const std::string& key = item.key();
