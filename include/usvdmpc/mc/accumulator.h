@@ -155,6 +155,7 @@ class CellAccumulator {
   // Its solve times: trial lines carry none, so a resumed sweep's times
   // cover only the trials run in that process.
   void AddTiming(const TrialTiming& timing);
+  // Keeps this accumulator's options (a state read back has the defaults).
   void Merge(const CellAccumulator& other);
 
   // The exact state (`cells[].state`), and back. FromState throws
