@@ -2,6 +2,7 @@
 // on the paper scenario with a stealthy ramp.
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <set>
 #include <string>
 
@@ -189,6 +190,74 @@ TEST(DetectorTableTest, TheScenarioReaderKnowsEveryDetector) {
           << e.message();
     }
   }
+}
+
+// The parameter list (USVDMPC_DETECTOR_PARAMETERS) against the scenario
+// writer and reader: the writer's detector keys under pv are the list's
+// fields, each at the value its accessor reads; the reader sets each field
+// and refuses a value outside its range at the field's path.
+TEST(DetectorTableTest, TheParameterListAgreesWithTheScenarioReaderAndWriter) {
+  PvConfig pv;
+  double value = 2.0;
+  for (const DetectorParameter& p : kDetectorParameters) p.set(&pv, value++);
+  Scenario s;
+  s.pv = pv;
+  const json written = ScenarioToJson(s)["pv"];
+  std::set<std::string> leaves;
+  for (const auto& item : written.items()) {
+    if (!item.value().is_object()) {
+      leaves.insert(item.key());
+      continue;
+    }
+    for (const auto& inner : item.value().items()) leaves.insert(item.key() + "." + inner.key());
+  }
+  std::set<std::string> fields;
+  for (const DetectorParameter& p : kDetectorParameters) {
+    SCOPED_TRACE(p.field);
+    fields.insert(p.field);
+    std::string pointer = std::string("/") + p.field;
+    std::replace(pointer.begin(), pointer.end(), '.', '/');
+    EXPECT_EQ(written.at(json::json_pointer(pointer)).get<double>(), p.get(pv));
+
+    const std::string path = std::string("pv.") + p.field;
+    const auto read = [&](double x) {
+      json doc = json::object();
+      // An integer field as an integer (the reader refuses 7.0 for a count).
+      doc[json::json_pointer("/pv" + pointer)] =
+          p.range == DetectorParameter::Range::kWindowLength ? json(static_cast<long long>(x))
+                                                             : json(x);
+      return ScenarioFromJson(doc, "detector_test.json").pv;
+    };
+    EXPECT_EQ(p.get(read(7.0)), 7.0);
+    // The range's edge inside it is accepted, the one outside refused.
+    const double edge = p.range == DetectorParameter::Range::kPositive      ? 1e-9
+                        : p.range == DetectorParameter::Range::kNonNegative ? 0.0
+                                                                            : WindowConfig::kMaxLength;
+    EXPECT_EQ(p.get(read(edge)), edge);
+    const double refused = p.range == DetectorParameter::Range::kPositive      ? 0.0
+                           : p.range == DetectorParameter::Range::kNonNegative ? -0.5
+                                                                               : WindowConfig::kMaxLength + 1;
+    try {
+      read(refused);
+      ADD_FAILURE() << refused << " accepted";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.json_path(), path);
+    }
+  }
+  // pv's own keys apart, the writer writes the detectors' parameters only.
+  for (const char* own : {"gain", "residual", "detector", "drop_timeout"}) leaves.erase(own);
+  EXPECT_EQ(leaves, fields);
+  // Each detector's threshold is one of its parameters.
+  for (const DetectorDescriptor& d : kDetectorDescriptors) {
+    EXPECT_TRUE(std::any_of(std::begin(kDetectorParameters), std::end(kDetectorParameters),
+                            [&](const DetectorParameter& p) {
+                              return p.kind == d.kind &&
+                                     std::string("pv.") + p.field == d.threshold_key;
+                            }))
+        << d.name;
+  }
+  // One limit: the reader's window cap is the model's until it reads it.
+  EXPECT_EQ(kMaxDetectorWindow, WindowConfig::kMaxLength);
 }
 
 }  // namespace

@@ -30,9 +30,9 @@ enum class ResidualComponents { kXY, kY };
 // and what its test statistic is. The enum, the names both ways, the
 // threshold keys and values come from this list; the detector itself is a
 // class and a factory row in src/agent/detector.cc (a static_assert there
-// wants one row per detector, in this order). A new detector: a row here
-// with its parameters in PvConfig, and its class in src/agent/detector.cc
-// (the scenario reader and writer read its parameters).
+// wants one row per detector, in this order). A new detector: a row here and
+// in USVDMPC_DETECTOR_PARAMETERS with its config in PvConfig, and its class
+// in src/agent/detector.cc.
 #define USVDMPC_DETECTORS(X)                                         \
   X(kThreshold, "threshold", sigma, "the residual r")                \
   X(kCusum, "cusum", cusum.threshold, "the CUSUM sum g")             \
@@ -132,6 +132,8 @@ struct CusumConfig {
 struct WindowConfig {
   int length = 5;          // W (residuals)
   double threshold = 0.5;  // c (L^2)
+  // The longest window: the test sums the window afresh at each residual.
+  static constexpr int kMaxLength = 1'000;
 };
 
 struct PvConfig {
@@ -167,6 +169,38 @@ inline constexpr std::array<DetectorKind, kDetectorCount> kDetectorKinds = [] {
   return kinds;
 }();
 const DetectorDescriptor& DescriptorOf(DetectorKind kind);
+
+// The detectors' parameters, one row each: the detector, the parameter's
+// field in PvConfig (its scenario path is "pv." and the field) and the
+// values a scenario may give it. The scenario reader and writer are to read
+// this list for the detectors' part of `pv` (tests/detector_test.cc checks
+// that they agree with it).
+#define USVDMPC_DETECTOR_PARAMETERS(X)  \
+  X(kThreshold, sigma, kPositive)       \
+  X(kCusum, cusum.drift, kNonNegative)  \
+  X(kCusum, cusum.threshold, kPositive) \
+  X(kWindow, window.length, kWindowLength) \
+  X(kWindow, window.threshold, kPositive)
+struct DetectorParameter {
+  enum class Range {
+    kPositive,     // a number > 0
+    kNonNegative,  // a number >= 0
+    kWindowLength  // an integer in [1, WindowConfig::kMaxLength]
+  };
+  DetectorKind kind;
+  const char* field;  // under pv: "sigma", "cusum.drift"
+  Range range;
+  double (*get)(const PvConfig& pv);
+  void (*set)(PvConfig* pv, double value);  // an integer field takes the value as is
+};
+inline constexpr DetectorParameter kDetectorParameters[] = {
+#define USVDMPC_DETECTOR_PARAMETER_ROW(id, path, range)                                       \
+  {DetectorKind::id, #path, DetectorParameter::Range::range,                                   \
+   [](const PvConfig& pv) { return static_cast<double>(pv.path); },                            \
+   [](PvConfig* pv, double value) { pv->path = static_cast<decltype(pv->path)>(value); }},
+    USVDMPC_DETECTOR_PARAMETERS(USVDMPC_DETECTOR_PARAMETER_ROW)
+#undef USVDMPC_DETECTOR_PARAMETER_ROW
+};
 // The kind `pv.detector` names; nullopt for an unknown name.
 std::optional<DetectorKind> DetectorKindFromName(std::string_view name);
 
