@@ -106,6 +106,7 @@ set(USVDMPC_CORE_SOURCES
   src/io/scenario_reader.cc
   src/io/scenario_writer.cc
   src/mc/accumulator.cc
+  src/mc/cell_description.cc
   src/mc/evaluator.cc
   src/mc/meta.cc
   src/mc/progress.cc
