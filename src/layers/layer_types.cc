@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 
+#include "base/field_check.h"
 #include "layers/options_check.h"
 #include "usvdmpc/layers/limits.h"
 #include "usvdmpc/layers/reference_solver.h"
@@ -29,42 +30,16 @@ const char* ToString(SolveStatus s) {
 
 namespace {
 
-// Collects the first broken rule of one struct's fields.
-class FieldCheck {
+// The layers' rules on top of the generic ones.
+class FieldCheck : public internal::FieldCheck {
  public:
-  FieldCheck(const char* type, std::string* error) : type_(type), error_(error) {}
-
-  bool ok() const { return ok_; }
-
-  template <typename Value>
-  void Require(bool holds, const std::string& field, const Value& value, const std::string& rule) {
-    if (holds || !ok_) return;
-    ok_ = false;
-    if (error_ == nullptr) return;
-    std::ostringstream message;
-    message << type_ << "." << field << " = " << value << ": " << rule;
-    *error_ = message.str();
-  }
-
-  // 1 <= value <= max (`max_name` the constant it comes from).
-  void InRange(const char* field, int value, int max, const char* max_name) {
-    Require(value >= 1 && value <= max, field, value,
-            "must be in 1.." + std::to_string(max) + " (" + max_name + ")");
-  }
+  using internal::FieldCheck::FieldCheck;
 
   // The control horizon: in 1..kMaxControlHorizon and at most np.
   void ControlHorizon(int nc, int np) {
     Require(nc >= 1 && nc <= kMaxControlHorizon && nc <= np, "nc", nc,
             "must be in 1.." + std::to_string(kMaxControlHorizon) +
                 " (kMaxControlHorizon) and <= np (" + std::to_string(np) + ")");
-  }
-
-  void Positive(const char* field, double value) {
-    Require(std::isfinite(value) && value > 0.0, field, value, "must be finite and > 0");
-  }
-
-  void NonNegative(const char* field, double value) {
-    Require(std::isfinite(value) && value >= 0.0, field, value, "must be finite and >= 0");
   }
 
   // A diagonal weight: every entry finite and >= 0.
@@ -98,10 +73,6 @@ class FieldCheck {
   static std::string Indexed(const char* field, int a) {
     return std::string(field) + "[" + std::to_string(a) + "]";
   }
-
-  const char* type_;
-  std::string* error_;
-  bool ok_ = true;
 };
 
 }  // namespace

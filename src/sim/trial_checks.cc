@@ -8,6 +8,7 @@
 #include <sstream>
 #include <string>
 
+#include "base/field_check.h"
 #include "usvdmpc/layers/limits.h"
 #include "usvdmpc/sim/simulation.h"
 
@@ -15,33 +16,14 @@ namespace usvdmpc {
 
 namespace {
 
-class ScenarioCheck {
+class ScenarioCheck : public internal::FieldCheck {
  public:
-  explicit ScenarioCheck(std::string* error) : error_(error) {}
-  bool ok() const { return ok_; }
-
-  template <typename Value>
-  void Require(bool holds, const std::string& field, const Value& value, const std::string& rule) {
-    if (holds || !ok_) return;
-    ok_ = false;
-    if (error_ == nullptr) return;
-    std::ostringstream message;
-    message << "Scenario." << field << " = " << value << ": " << rule;
-    *error_ = message.str();
-  }
-
-  void Positive(const std::string& field, double value) {
-    Require(std::isfinite(value) && value > 0.0, field, value, "must be finite and > 0");
-  }
+  explicit ScenarioCheck(std::string* error) : internal::FieldCheck("Scenario", error) {}
 
   // A 1-based vessel id of a fleet of n.
   void Id(const std::string& field, int id, int n) {
     Require(id >= 1 && id <= n, field, id, "must be a vessel id in 1.." + std::to_string(n));
   }
-
- private:
-  std::string* error_;
-  bool ok_ = true;
 };
 
 std::string Indexed(const std::string& field, size_t i) {
