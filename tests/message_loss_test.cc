@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "usvdmpc/net/network.h"
+#include "net/channel.h"
 #include "usvdmpc/io/scenario_io.h"
 #include "usvdmpc/sim/simulation.h"
 

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "usvdmpc/net/network.h"
+#include "net/channel.h"
 #include "usvdmpc/io/scenario_io.h"
 #include "usvdmpc/sim/simulation.h"
 #include "usvdmpc/mc/summary.h"

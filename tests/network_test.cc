@@ -5,6 +5,7 @@
 
 #include "usvdmpc/base/geometry.h"
 #include "usvdmpc/net/network.h"
+#include "net/channel.h"
 
 namespace usvdmpc {
 namespace {

@@ -4,6 +4,7 @@
 
 #include "usvdmpc/base/geometry.h"
 #include "usvdmpc/base/rng.h"
+#include "net/channel.h"
 
 namespace usvdmpc {
 
@@ -28,6 +29,10 @@ Eigen::Vector2d AdvancedReference(const Message& m, int t, const Eigen::Vector2d
   return m.reference + static_cast<double>(t - (m.sent_step + 1)) * path_step;
 }
 
+namespace {
+
+// True when fault f corrupts messages on sender -> receiver (0-based) at
+// step t; f's link and agent are the scenario's 1-based ids.
 bool FaultActiveOnLink(const FaultConfig& f, int sender, int receiver, int t) {
   if (t < f.start || t >= f.end) return false;
   if (IsLinkFault(f.type)) {
@@ -35,8 +40,6 @@ bool FaultActiveOnLink(const FaultConfig& f, int sender, int receiver, int t) {
   }
   return f.type == FaultType::kCompromised && VesselIndex(f.agent) == sender;
 }
-
-namespace {
 
 void ShiftPositions(Message* m, const Eigen::Vector2d& shift) {
   m->pose.head<2>() += shift;

@@ -48,45 +48,6 @@ void AlignedTrajectory(const Message& m, int t, int np, std::vector<Eigen::Vecto
 // `path_step` the reference displacement per step.
 Eigen::Vector2d AdvancedReference(const Message& m, int t, const Eigen::Vector2d& path_step);
 
-// Corrupts a message on the link sender -> receiver (0-based) sent at step t
-// according to the scenario's faults, in the order listed. Returns nullopt
-// when the message is dropped. `replay_store[f]` keeps the genuine message of
-// fault f's start step for `replay`. Noise draws come from the counter-based
-// stream (seed, trial, link noise, fault, step), so they do not depend on
-// what else was drawn.
-std::optional<Message> DeliverMessage(const Scenario& scenario,
-                                      int sender,
-                                      int receiver,
-                                      int t,
-                                      const Message& genuine,
-                                      uint64_t seed,
-                                      uint64_t trial,
-                                      std::vector<std::optional<Message>>* replay_store);
-
-// True when fault f corrupts messages on sender -> receiver (0-based) at
-// step t; f's link and agent are the scenario's 1-based ids.
-bool FaultActiveOnLink(const FaultConfig& f, int sender, int receiver, int t);
-
-// True when the message sent at step t on sender -> receiver (0-based) is
-// lost (SPEC §15 `network`): a Bernoulli draw with the link's probability
-// from the stream (seed, trial, message loss, sender << 16 | receiver, t),
-// so whether it is lost depends on nothing else; never drawn when the
-// probability is 0.
-bool MessageLost(const NetworkConfig& network,
-                 int sender,
-                 int receiver,
-                 int t,
-                 uint64_t seed,
-                 uint64_t trial);
-
-// The key of link sender -> receiver (0-based) in the counter-based streams:
-// the link's 1-based ids, id(sender) << 16 | id(receiver), so that a link's
-// draws are those of SPEC's streams whichever way the code counts.
-inline uint64_t LinkKey(int sender, int receiver) {
-  return static_cast<uint64_t>(VesselId(sender)) << 16 |
-         static_cast<uint64_t>(VesselId(receiver));
-}
-
 // The Gilbert-Elliott chain of one link (SPEC §15 `network.burst`): its state
 // at step t comes from the state at t - 1 and the uniform draw of the stream
 // (seed, trial, burst chain, link, t); the state at step 0 from the
@@ -98,6 +59,7 @@ inline uint64_t LinkKey(int sender, int receiver) {
 class BurstChain {
  public:
   BurstChain() = default;
+  // `link`: the link's key in the streams (LinkKey, src/net/channel.h).
   BurstChain(const BurstConfig& config, uint64_t seed, uint64_t trial, uint64_t link);
   // The state at step t >= 0 (fastest when t does not decrease).
   bool BadAt(int t);
@@ -110,11 +72,6 @@ class BurstChain {
   bool bad_ = false;
 };
 
-// The delay in steps of the message sent at step t on a link: the
-// latency's min when min = max, else a uniform integer draw on [min, max]
-// from the stream (seed, trial, latency, link, t).
-int LatencyDraw(const LatencyConfig& latency, uint64_t seed, uint64_t trial, uint64_t link, int t);
-
 // The network of one trial. A message sent at step t on a link goes through
 // the scenario's link and vessel faults first (DeliverMessage, as sent: a
 // fault window is of send steps, and what a replay records does not depend
@@ -122,6 +79,7 @@ int LatencyDraw(const LatencyConfig& latency, uint64_t seed, uint64_t trial, uin
 // link's BurstChain), and what is left arrives at step t + d (LatencyDraw),
 // or, with `network.out_of_order: "hold"`, not before the messages sent
 // before it on the link: at max(t + d, the previous message's arrival).
+// Those steps are declared in src/net/channel.h (internal).
 class Network {
  public:
   Network(const Scenario& scenario, uint64_t seed, uint64_t trial);
