@@ -7,6 +7,7 @@
 
 #include "support/metric_scenarios.h"
 #include "usvdmpc/sim/metrics.h"
+#include "sim/metrics_internal.h"
 
 namespace usvdmpc {
 namespace {

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "usvdmpc/sim/metrics.h"
+#include "sim/metrics_internal.h"
 #include "usvdmpc/io/scenario_io.h"
 #include "usvdmpc/sim/simulation.h"
 

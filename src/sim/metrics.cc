@@ -8,9 +8,15 @@
 
 #include "usvdmpc/model/vessel_id.h"
 #include "usvdmpc/net/topology.h"
+#include "sim/metrics_internal.h"
 
 namespace usvdmpc {
 
+namespace {
+
+// The links ([sender, receiver], 0-based like a Declaration of events.h)
+// each fault corrupts (SPEC §6.3), from the scenario's 1-based fault links
+// and agents.
 std::vector<std::vector<std::array<int, 2>>> CorruptedLinks(const Scenario& s) {
   const Topology topo = BuildTopology(s.topology, s.num_vessels());
   std::vector<std::vector<std::array<int, 2>>> out;
@@ -27,6 +33,8 @@ std::vector<std::vector<std::array<int, 2>>> CorruptedLinks(const Scenario& s) {
   }
   return out;
 }
+
+}  // namespace
 
 PairSeparation ClosestPair(const std::vector<Eigen::Vector2d>& p) {
   PairSeparation best;

@@ -118,10 +118,6 @@ struct SeparationMetrics {
   bool collision() const { return steps_below_safety > 0; }
 };
 
-// From the per-step closest pairs (t < steps run).
-SeparationMetrics ComputeSeparation(const std::vector<PairSeparation>& per_step,
-                                    double safety_distance);
-
 struct TrialMetrics {
   std::optional<int> converged_step;  // first step in band; null if none
   double final_formation_error = 0.0;
@@ -146,11 +142,6 @@ struct TrialMetrics {
   bool unrecovered() const;
 };
 
-// The links ([sender, receiver], 0-based like a Declaration of events.h)
-// each fault corrupts (SPEC §6.3), from the scenario's 1-based fault links
-// and agents.
-std::vector<std::vector<std::array<int, 2>>> CorruptedLinks(const Scenario& scenario);
-
 // What a trial hands to the metrics.
 struct TrialOutcome {
   const std::vector<double>* formation_error = nullptr;  // E(t), t < steps run
@@ -172,13 +163,6 @@ TrialMetrics ComputeTrialMetrics(const Scenario& scenario,
                                  const std::vector<double>& formation_error,
                                  const std::vector<Declaration>& declarations,
                                  bool diverged);
-
-// First step t at or after `from` that is in band: E <= tolerance at every
-// step of [t, t + hold) (cut at the end of the series); nullopt if none.
-std::optional<int> FirstInBand(const std::vector<double>& formation_error,
-                               int from,
-                               double tolerance,
-                               int hold);
 
 // Percentile by linear interpolation between order statistics (the
 // "type 7" definition of Hyndman & Fan, numpy's default); q in [0, 1].
