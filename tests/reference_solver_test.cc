@@ -15,6 +15,7 @@
 
 #include "usvdmpc/base/geometry.h"
 #include "usvdmpc/layers/upper_layer.h"
+#include "layers/upper_residuals.h"
 
 namespace usvdmpc {
 namespace {

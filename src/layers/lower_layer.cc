@@ -19,9 +19,10 @@ using internal::ScalarPart;
 static_assert(2 * kMaxControlHorizon <= internal::BoxedProblem::kMaxVariables,
               "kMaxControlHorizon: 2 N_c lower-layer inputs must fit BoxedProblem's masks");
 
-int LowerResidualCount(int np, int nc) { return 3 * np + 2 * nc; }
-
 namespace {
+
+// Residuals of the Ceres problem P_i.
+int LowerResidualCount(int np, int nc) { return 3 * np + 2 * nc; }
 
 // The vessel's velocity dynamics (vessel.h) flattened into monomials of
 // nu = (u, v, r), for the prediction inside the autodiff functor:
@@ -432,6 +433,9 @@ bool EvaluateLowerResiduals(const VesselModel& model,
 
 }  // namespace internal
 
+namespace {
+
+// The velocities nu(0..N_p) under the inputs held (move blocking) past N_c.
 void LowerRollout(const VesselModel& model,
                   const LowerLayerOptions& o,
                   const Eigen::Vector3d& nu0,
@@ -450,6 +454,8 @@ void LowerRollout(const VesselModel& model,
     (*trajectory)[k + 1] = nu;
   }
 }
+
+}  // namespace
 
 double LowerCost(const VesselModel& model,
                  const LowerLayerOptions& o,

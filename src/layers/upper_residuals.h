@@ -21,3 +21,11 @@ bool EvaluateUpperResiduals(const UpperLayerOptions& options,
                             std::vector<double>* jacobian);
 
 }  // namespace usvdmpc::internal
+
+namespace usvdmpc {
+
+// Number of term-by-term residuals of problem F_i for a given structure
+// (the layout of UpperReferenceResiduals, reference_solver.h).
+int UpperResidualCount(int np, int nc, bool use_assumed, int num_neighbours, bool rate_term);
+
+}  // namespace usvdmpc

@@ -23,21 +23,11 @@
 
 namespace usvdmpc {
 
-void LowerRollout(const VesselModel& model,
-                  const LowerLayerOptions& options,
-                  const Eigen::Vector3d& nu0,
-                  const Eigen::Vector3d& tau_d,
-                  const std::vector<Eigen::Vector2d>& inputs,
-                  std::vector<Eigen::Vector3d>* trajectory);
-
 // Plain-double cost of SPEC §10 (sum of squared residuals).
 double LowerCost(const VesselModel& model,
                  const LowerLayerOptions& options,
                  const LowerLayerProblem& problem,
                  const std::vector<Eigen::Vector2d>& inputs);
-
-// Residuals of the Ceres problem P_i.
-int LowerResidualCount(int np, int nc);
 
 namespace internal {
 struct SolveInjection;  // src/layers/solve_injection.h (trials and tests)

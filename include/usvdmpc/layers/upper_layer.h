@@ -19,7 +19,8 @@
 // terms at each z(k) merged into one weighted residual per component, the
 // move-blocked input terms into one per decision input, and their constant
 // remainder in the last (src/layers/upper_layer.cc); UpperResidualCount
-// counts the terms one by one, as the reference solver lays them out.
+// (src/layers/upper_residuals.h) counts the terms one by one, as the
+// reference solver lays them out.
 // Heading differences are wrapped to (-pi, pi].
 #pragma once
 
@@ -47,10 +48,6 @@ void UpperRollout(const UpperLayerOptions& options,
 double UpperCost(const UpperLayerOptions& options,
                  const UpperLayerProblem& problem,
                  const std::vector<Eigen::Vector3d>& inputs);
-
-// Number of term-by-term residuals of problem F_i for a given structure
-// (the layout of UpperReferenceResiduals).
-int UpperResidualCount(int np, int nc, bool use_assumed, int num_neighbours, bool rate_term);
 
 // A per-thread workspace holding the Ceres problem, its buffers and options.
 // The Ceres problem is built once per structure (N_p, N_c, F term, number of
