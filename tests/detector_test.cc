@@ -153,7 +153,6 @@ TEST(DetectorTableTest, EachRowsNameKeyThresholdAndFactoryAgree) {
     EXPECT_STREQ(ToString(d.kind), d.name);
     EXPECT_EQ(DetectorKindFromName(d.name), d.kind);
     EXPECT_EQ(&DescriptorOf(d.kind), &d);
-    EXPECT_STREQ(ThresholdKey(d.kind), d.threshold_key);
     // The key's value in the written scenario is the accessor's.
     std::string pointer = std::string("/") + d.threshold_key;
     std::replace(pointer.begin(), pointer.end(), '.', '/');

@@ -102,6 +102,4 @@ std::unique_ptr<Detector> MakeDetector(const PvConfig& pv) {
   return kFactories[static_cast<size_t>(DescriptorOf(pv.detector).kind)].make(pv);
 }
 
-const char* ThresholdKey(DetectorKind kind) { return DescriptorOf(kind).threshold_key; }
-
 }  // namespace usvdmpc

@@ -24,9 +24,4 @@ class Detector {
 // the factory table in src/agent/detector.cc).
 std::unique_ptr<Detector> MakeDetector(const PvConfig& pv);
 
-// The scenario path of a detector's threshold, the key its ROC runs over
-// (pv.sigma, pv.cusum.threshold, pv.window.threshold): its row of
-// USVDMPC_DETECTORS (model/scenario.h).
-const char* ThresholdKey(DetectorKind kind);
-
 }  // namespace usvdmpc
