@@ -11,6 +11,7 @@
 
 #include "usvdmpc/io/scenario_io.h"
 #include "usvdmpc/mc/meta.h"
+#include "search/search_internal.h"
 
 namespace usvdmpc {
 namespace {

@@ -4,6 +4,8 @@
 // usvdmpc_search target.
 #pragma once
 
+#include <string>
+
 #include <nlohmann/json.hpp>
 
 #include "usvdmpc/mc/sweep.h"
@@ -19,3 +21,10 @@ bool IsChoice(const DrawSpec& d);
 nlohmann::json ValueAt(const DrawSpec& d, double u);
 
 }  // namespace usvdmpc::internal
+
+namespace usvdmpc {
+
+// NLopt's version, "2.7.1" (the search's `meta.nlopt_version`).
+std::string NloptVersion();
+
+}  // namespace usvdmpc

@@ -13,6 +13,7 @@
 #include "usvdmpc/io/run_output.h"
 #include "usvdmpc/mc/meta.h"
 #include "usvdmpc/mc/summary.h"
+#include "search/search_internal.h"
 
 namespace usvdmpc {
 

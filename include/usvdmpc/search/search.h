@@ -218,7 +218,4 @@ std::vector<nlohmann::ordered_json> SearchHistoryLines(const SearchSpec& spec,
 // A few lines for the terminal.
 std::string SearchSummaryText(const nlohmann::json& result);
 
-// NLopt's version, "2.7.1".
-std::string NloptVersion();
-
 }  // namespace usvdmpc
