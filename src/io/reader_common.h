@@ -60,8 +60,6 @@ class ScenarioParser {
                                                          SolverBackend::kReference};
   static constexpr std::array<ResidualComponents, 2> kResiduals{ResidualComponents::kXY,
                                                                 ResidualComponents::kY};
-  static constexpr std::array<DetectorKind, 3> kDetectors{
-      DetectorKind::kThreshold, DetectorKind::kCusum, DetectorKind::kWindow};
   static constexpr std::array<OutOfOrder, 2> kOutOfOrder{OutOfOrder::kDiscard, OutOfOrder::kHold};
   static constexpr std::array<FaultType, 7> kFaultTypes{
       FaultType::kBias, FaultType::kRamp,     FaultType::kNoise,      FaultType::kReplay,
@@ -80,6 +78,9 @@ class ScenarioParser {
   void CheckKeys(const json& v,
                  const std::string& path,
                  std::initializer_list<const char*> allowed) const;
+  void CheckKeys(const json& v,
+                 const std::string& path,
+                 const std::vector<std::string>& allowed) const;
   const json& List(const json& v, const std::string& path) const;
   std::string String(const json& v, const std::string& path) const;
   bool Boolean(const json& v, const std::string& path) const;
@@ -163,6 +164,7 @@ class ScenarioParser {
 
   // reader_network.cc
   void ParsePv(const json& v, PvConfig* pv) const;
+  void ReadDetectorParameter(const json& v, const DetectorParameter& p, PvConfig* pv) const;
   double Probability(const json& v, const std::string& path) const;
   LatencyConfig ParseLatency(const json& v, const std::string& path) const;
   BurstConfig ParseBurst(const json& v, const std::string& path) const;

@@ -2,36 +2,105 @@
 // with its latency, bursts and per-link conditions.
 #include "io/reader_common.h"
 
+#include <algorithm>
 #include <array>
+#include <cstddef>
 #include <limits>
 #include <string>
+#include <string_view>
+#include <vector>
 
 namespace usvdmpc::internal {
 
+namespace {
+
+// A detector parameter's field is "name" (a key of pv) or "group.name" (a key
+// of the object pv.group); the reader knows no deeper field.
+constexpr bool HasAtMostOneDot(std::string_view field) {
+  const std::size_t dot = field.find('.');
+  return dot == std::string_view::npos || field.find('.', dot + 1) == std::string_view::npos;
+}
+constexpr bool FieldsAreReadable() {
+  for (const DetectorParameter& p : kDetectorParameters) {
+    if (!HasAtMostOneDot(p.field)) return false;
+  }
+  return true;
+}
+static_assert(FieldsAreReadable(),
+              "a field of USVDMPC_DETECTOR_PARAMETERS is \"name\" or \"group.name\"");
+
+// The part of a field before its dot: the key of pv it lives under.
+std::string_view Group(std::string_view field) { return field.substr(0, field.find('.')); }
+bool IsGrouped(std::string_view field) { return field.find('.') != std::string_view::npos; }
+// The part after it: the key within pv.group ("drift" of "cusum.drift").
+std::string Member(std::string_view field) {
+  return std::string(field.substr(field.find('.') + 1));
+}
+
+// The groups (pv.cusum, pv.window), each once, in the list's order.
+std::vector<std::string> Groups() {
+  std::vector<std::string> groups;
+  for (const DetectorParameter& p : kDetectorParameters) {
+    const std::string group(Group(p.field));
+    if (IsGrouped(p.field) && std::find(groups.begin(), groups.end(), group) == groups.end()) {
+      groups.push_back(group);
+    }
+  }
+  return groups;
+}
+
+}  // namespace
+
+// The detectors' part of pv is read from USVDMPC_DETECTOR_PARAMETERS, so that
+// a new detector's parameters are read (and written, scenario_writer.cc)
+// without a change here.
+void ScenarioParser::ReadDetectorParameter(const json& v, const DetectorParameter& p,
+                                           PvConfig* pv) const {
+  const std::string path = std::string("pv.") + p.field;
+  switch (p.range) {
+    case DetectorParameter::Range::kPositive:
+      p.set(pv, Positive(v, path));
+      return;
+    case DetectorParameter::Range::kNonNegative:
+      p.set(pv, NonNegative(v, path));
+      return;
+    case DetectorParameter::Range::kWindowLength:
+      p.set(pv, Integer(v, path, 1, WindowConfig::kMaxLength));
+      return;
+  }
+}
+
 void ScenarioParser::ParsePv(const json& v, PvConfig* pv) const {
-  CheckKeys(v, "pv",
-            {"sigma", "gain", "residual", "detector", "drop_timeout", "cusum", "window"});
-  if (const json* x = Find(v, "sigma")) pv->sigma = Positive(*x, "pv.sigma");
+  std::vector<std::string> keys{"gain", "residual", "detector", "drop_timeout"};
+  for (const DetectorParameter& p : kDetectorParameters) {
+    const std::string key(Group(p.field));
+    if (std::find(keys.begin(), keys.end(), key) == keys.end()) keys.push_back(key);
+  }
+  CheckKeys(v, "pv", keys);
+  // The values are checked in the order they always were (the ungrouped
+  // parameters such as sigma, pv's own keys, then each group), so that a
+  // document with several bad values is refused at the same one.
+  for (const DetectorParameter& p : kDetectorParameters) {
+    if (IsGrouped(p.field)) continue;
+    if (const json* x = Find(v, p.field)) ReadDetectorParameter(*x, p, pv);
+  }
   if (const json* x = Find(v, "gain")) pv->gain = NonNegative(*x, "pv.gain");
   if (const json* x = Find(v, "residual")) pv->residual = Enum(*x, "pv.residual", kResiduals);
-  if (const json* x = Find(v, "detector")) pv->detector = Enum(*x, "pv.detector", kDetectors);
+  if (const json* x = Find(v, "detector")) pv->detector = Enum(*x, "pv.detector", kDetectorKinds);
   if (const json* x = Find(v, "drop_timeout")) {
     pv->drop_timeout = Integer(*x, "pv.drop_timeout", 1, std::numeric_limits<int>::max());
   }
-  if (const json* c = Find(v, "cusum")) {
-    CheckKeys(*c, "pv.cusum", {"drift", "threshold"});
-    if (const json* x = Find(*c, "drift")) pv->cusum.drift = NonNegative(*x, "pv.cusum.drift");
-    if (const json* x = Find(*c, "threshold")) {
-      pv->cusum.threshold = Positive(*x, "pv.cusum.threshold");
+  for (const std::string& group : Groups()) {
+    const json* g = Find(v, group.c_str());
+    if (!g) continue;
+    std::vector<std::string> members;
+    for (const DetectorParameter& p : kDetectorParameters) {
+      if (IsGrouped(p.field) && Group(p.field) == group) members.push_back(Member(p.field));
     }
-  }
-  if (const json* w = Find(v, "window")) {
-    CheckKeys(*w, "pv.window", {"length", "threshold"});
-    if (const json* x = Find(*w, "length")) {
-      pv->window.length = Integer(*x, "pv.window.length", 1, kMaxDetectorWindow);
-    }
-    if (const json* x = Find(*w, "threshold")) {
-      pv->window.threshold = Positive(*x, "pv.window.threshold");
+    CheckKeys(*g, "pv." + group, members);
+    for (const DetectorParameter& p : kDetectorParameters) {
+      if (!IsGrouped(p.field) || Group(p.field) != group) continue;
+      if (const json* x = Find(*g, Member(p.field).c_str())) ReadDetectorParameter(*x, p, pv);
     }
   }
 }

@@ -138,6 +138,17 @@ void ScenarioParser::CheckKeys(const json& v,
   }
 }
 
+void ScenarioParser::CheckKeys(const json& v,
+                               const std::string& path,
+                               const std::vector<std::string>& allowed) const {
+  if (!v.is_object()) Fail(path, "expected an object, got " + Describe(v));
+  for (const auto& item : v.items()) {
+    if (std::find(allowed.begin(), allowed.end(), item.key()) == allowed.end()) {
+      Fail(Child(path, item.key()), "unknown key");
+    }
+  }
+}
+
 const json& ScenarioParser::List(const json& v, const std::string& path) const {
   if (!v.is_array()) Fail(path, "expected a list, got " + Describe(v));
   return v;

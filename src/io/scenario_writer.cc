@@ -1,5 +1,6 @@
 // The writer: a Scenario as its resolved document (every key present), which
 // reads back to the same Scenario.
+#include <algorithm>
 #include <array>
 #include <string>
 #include <vector>
@@ -101,13 +102,21 @@ json ScenarioToJson(const Scenario& s) {
     backups[std::to_string(receiver)] = senders;
   }
   doc["topology"] = {{"edges", edges}, {"backups", backups}};
-  doc["pv"] = {{"sigma", s.pv.sigma},
-               {"gain", s.pv.gain},
+  doc["pv"] = {{"gain", s.pv.gain},
                {"residual", ToString(s.pv.residual)},
                {"detector", ToString(s.pv.detector)},
-               {"drop_timeout", s.pv.drop_timeout},
-               {"cusum", {{"drift", s.pv.cusum.drift}, {"threshold", s.pv.cusum.threshold}}},
-               {"window", {{"length", s.pv.window.length}, {"threshold", s.pv.window.threshold}}}};
+               {"drop_timeout", s.pv.drop_timeout}};
+  // The detectors' parameters from USVDMPC_DETECTOR_PARAMETERS, each at
+  // pv.<field> ("cusum.drift" under pv.cusum); a whole count is written as an
+  // integer, as the reader wants it.
+  for (const DetectorParameter& p : kDetectorParameters) {
+    std::string pointer = std::string("/pv/") + p.field;
+    std::replace(pointer.begin(), pointer.end(), '.', '/');
+    const double value = p.get(s.pv);
+    doc[json::json_pointer(pointer)] = p.range == DetectorParameter::Range::kWindowLength
+                                           ? json(static_cast<int>(value))
+                                           : json(value);
+  }
   const DisturbanceConfig& d = s.disturbance;
   doc["disturbance"] = {
       {"current", {{"speed", d.current.speed}, {"direction", d.current.direction}}},

@@ -5,10 +5,13 @@
 //   kMaxVessels                       model/limits.h (included here)
 //   kMaxHorizon, kMaxControlHorizon   layers/limits.h (N_p, N_c; included here)
 //   kMaxJsonDepth                     base/json.h (any JSON document)
+//   WindowConfig::kMaxLength          model/scenario.h (pv.window.length;
+//                                     kMaxDetectorWindow here names it)
 #pragma once
 
 #include "usvdmpc/layers/limits.h"
 #include "usvdmpc/model/limits.h"
+#include "usvdmpc/model/scenario.h"
 
 namespace usvdmpc {
 
@@ -16,7 +19,9 @@ inline constexpr int kMaxSteps = 10'000;
 inline constexpr int kMaxLowerSubsteps = 100;
 inline constexpr int kMaxFaults = 1'000;
 inline constexpr int kMaxPathPieces = 1'000;
-inline constexpr int kMaxDetectorWindow = 1'000;
+// The detector's own cap, which the reader checks through
+// USVDMPC_DETECTOR_PARAMETERS; kept under this name for the code that used it.
+inline constexpr int kMaxDetectorWindow = WindowConfig::kMaxLength;
 inline constexpr int kMaxLatency = 1'000;  // network.latency, in steps
 // RK4 steps of the plant per lower-layer period (integrator_dt >=
 // dt / lower.substeps / this) and per trial, over every vessel.
