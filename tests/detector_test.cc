@@ -255,7 +255,7 @@ TEST(DetectorTableTest, TheParameterListAgreesWithTheScenarioReaderAndWriter) {
                             }))
         << d.name;
   }
-  // One limit: the reader's window cap is the model's until it reads it.
+  // One limit: the reader's window cap is the model's.
   EXPECT_EQ(kMaxDetectorWindow, WindowConfig::kMaxLength);
 }
 

@@ -172,9 +172,11 @@ const DetectorDescriptor& DescriptorOf(DetectorKind kind);
 
 // The detectors' parameters, one row each: the detector, the parameter's
 // field in PvConfig (its scenario path is "pv." and the field) and the
-// values a scenario may give it. The scenario reader and writer are to read
-// this list for the detectors' part of `pv` (tests/detector_test.cc checks
-// that they agree with it).
+// values a scenario may give it. The scenario reader and writer read this
+// list for the detectors' part of `pv` (src/io/reader_network.cc,
+// src/io/scenario_writer.cc; tests/detector_test.cc checks that they agree),
+// so a new detector is a row here and its class and factory row in
+// src/agent/detector.cc.
 #define USVDMPC_DETECTOR_PARAMETERS(X)  \
   X(kThreshold, sigma, kPositive)       \
   X(kCusum, cusum.drift, kNonNegative)  \
