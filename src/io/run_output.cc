@@ -46,8 +46,6 @@ json EventJson(const Event& e) {
   return j;
 }
 
-}  // namespace
-
 json LayerSolveJson(const LayerSolveRecord& r) {
   const SampleSummary s = Summarize(r.solve_us);
   const double count = static_cast<double>(r.solve_us.size());
@@ -84,6 +82,22 @@ json StepTimingJson(const StepTiming& t) {
           {"step_preempted_us", stats(t.preempted_us)},
           {"steps", {{"cpu_us", cpu}, {"preempted_us", preempted}}}};
 }
+
+json SeparationJson(const SeparationMetrics& s) {
+  return {{"min_distance", s.min_distance ? Number(*s.min_distance) : json(nullptr)},
+          {"step", Optional(s.step)},
+          {"vessels", s.min_distance ? json(s.vessels) : json(nullptr)},
+          {"steps_below_safety", s.steps_below_safety},
+          {"collision", s.collision()}};
+}
+
+json ScoresJson(const RobustnessScores& scores) {
+  json out = json::object();
+  for (ScoreKind k : kAllScores) out[ToString(k)] = Number(ScoreOf(scores, k));
+  return out;
+}
+
+}  // namespace
 
 json TrialMetricsJson(const TrialMetrics& m) {
   const bool pv = m.post_verification;
@@ -138,20 +152,6 @@ json TrialMetricsJson(const TrialMetrics& m) {
                       {"delayed", m.network->delayed},
                       {"stale", m.network->stale}};
   }
-  return out;
-}
-
-json SeparationJson(const SeparationMetrics& s) {
-  return {{"min_distance", s.min_distance ? Number(*s.min_distance) : json(nullptr)},
-          {"step", Optional(s.step)},
-          {"vessels", s.min_distance ? json(s.vessels) : json(nullptr)},
-          {"steps_below_safety", s.steps_below_safety},
-          {"collision", s.collision()}};
-}
-
-json ScoresJson(const RobustnessScores& scores) {
-  json out = json::object();
-  for (ScoreKind k : kAllScores) out[ToString(k)] = Number(ScoreOf(scores, k));
   return out;
 }
 

@@ -25,20 +25,9 @@ nlohmann::json RunToJson(const Scenario& scenario,
                          const TrialOptions& options,
                          const TrialResult& result);
 
-// {count, mean_us, p50_us, p95_us, p99_us, max_us, mean_iterations, failures}.
-nlohmann::json LayerSolveJson(const LayerSolveRecord& record);
-
 // SPEC §11 metrics, the robustness scores (metrics.h) under `scores` and
 // the collision measures under `separation`.
 nlohmann::json TrialMetricsJson(const TrialMetrics& metrics);
-// {"margin": …, "stealth_margin": …, "detection_delay": …} (null when not
-// computed).
-nlohmann::json ScoresJson(const RobustnessScores& scores);
-// {"min_distance", "step", "vessels" [i, j], "steps_below_safety", "collision"}.
-nlohmann::json SeparationJson(const SeparationMetrics& separation);
-
-// The thread CPU and wall time of the trial and of each step.
-nlohmann::json StepTimingJson(const StepTiming& timing);
 
 // A few lines for the terminal: convergence, faults, declarations, timing.
 std::string RunSummaryText(const Scenario& scenario, const TrialResult& result);
